@@ -1,0 +1,53 @@
+//! The library's error type. `main` maps each kind to an exit code: input
+//! problems are 2, the environment (no GL, MuJoCo failing) is 3.
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong in edgegrasp, with enough context for a one-line message.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file given by the user is missing, unreadable or malformed.
+    #[error("{}: {message}", path.display())]
+    Input { path: PathBuf, message: String },
+    /// A bad value that is not tied to one file (a camera name, a resolution).
+    #[error("{0}")]
+    Usage(String),
+    /// MuJoCo refused a model or reported a problem, in MuJoCo's own words.
+    #[error("MuJoCo: {0}")]
+    MuJoCo(String),
+    /// No off-screen OpenGL context could be made.
+    #[error("off-screen OpenGL: {0}")]
+    Gl(String),
+    /// Writing results failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    pub fn input(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
+        Error::Input {
+            path: path.as_ref().to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+
+    /// The process exit code for this error (DESIGN.md section 4).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input { .. } | Error::Usage(_) => 2,
+            Error::MuJoCo(_) | Error::Gl(_) | Error::Io { .. } => 3,
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,43 @@
+//! Poses and frames. Names carry their frames: `world_from_camera` maps camera
+//! coordinates to world coordinates.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+/// The pose of a camera in OpenCV axes (x right, y down, z forward) from a
+/// MuJoCo camera frame (x right, y up, looking along -z): both flip y and z.
+pub fn world_from_camera_opencv(pos: [f64; 3], rot_row_major: [f64; 9]) -> Isometry3<f64> {
+    let r_mj = Matrix3::from_row_slice(&rot_row_major);
+    let flip = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+    let rotation = Rotation3::from_matrix(&(r_mj * flip));
+    Isometry3::from_parts(
+        Translation3::from(Vector3::from(pos)),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    )
+}
+
+/// A pose as a 4x4 homogeneous matrix, row-major (the layout of `camera.json`).
+pub fn to_row_major_4x4(pose: &Isometry3<f64>) -> [[f64; 4]; 4] {
+    let m = pose.to_homogeneous();
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn opencv_camera_looks_along_mujoco_minus_z() {
+        // A MuJoCo camera with identity orientation looks down the world -z axis.
+        let pose = world_from_camera_opencv(
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        );
+        let forward = pose.rotation * Vector3::z();
+        let down = pose.rotation * Vector3::y();
+        assert!((forward - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        assert!((down - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+        let m = to_row_major_4x4(&pose);
+        assert_eq!(m[2][3], 1.0);
+        assert_eq!(m[3], [0.0, 0.0, 0.0, 1.0]);
+    }
+}

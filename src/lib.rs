@@ -1,0 +1,14 @@
+//! edgegrasp: a simulation-in-the-loop evaluation harness for the edge-based
+//! grasp-handle detector of Kundu & Kumar, on MuJoCo 2.2.
+//!
+//! Dependencies point one way: `sim -> sensor -> geometry`. `unsafe` code lives
+//! only in [`sim::mujoco`].
+
+#![deny(unsafe_code)]
+
+pub mod error;
+pub mod geometry;
+pub mod sensor;
+pub mod sim;
+
+pub use error::{Error, Result};

@@ -1,0 +1,84 @@
+//! The pinhole camera model and `camera.json`.
+
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Pinhole intrinsics K in pixels, OpenCV convention: pixel (u, v) has its
+/// centre at integer coordinates, u to the right, v down.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Intrinsics {
+    /// The intrinsics a MuJoCo 2.2 camera implies: square pixels with
+    /// fy = (H/2) / tan(fovy/2) and the principal point at the image centre.
+    pub fn from_fovy(fovy_degrees: f64, width: u32, height: u32) -> Intrinsics {
+        let f = (height as f64 / 2.0) / (fovy_degrees.to_radians() / 2.0).tan();
+        Intrinsics {
+            fx: f,
+            fy: f,
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
+            width,
+            height,
+        }
+    }
+
+    /// Pixel coordinates of a camera-frame point; None behind the camera.
+    pub fn project(&self, point_cam: &Point3<f64>) -> Option<(f64, f64)> {
+        (point_cam.z > 0.0).then(|| {
+            (
+                self.fx * point_cam.x / point_cam.z + self.cx,
+                self.fy * point_cam.y / point_cam.z + self.cy,
+            )
+        })
+    }
+
+    /// The camera-frame point at pixel (u, v) with depth z (m).
+    pub fn back_project(&self, u: f64, v: f64, z: f64) -> Point3<f64> {
+        Point3::new((u - self.cx) * z / self.fx, (v - self.cy) * z / self.fy, z)
+    }
+
+    /// Unit ray through pixel (u, v).
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        self.back_project(u, v, 1.0).coords.normalize()
+    }
+}
+
+/// `camera.json` as written next to a frame (DESIGN.md section 4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraFile {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub width: u32,
+    pub height: u32,
+    /// Metres per unit of `depth.png` (0.001: millimetres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_scale: Option<f64>,
+    /// Camera pose in the world, 4x4 row-major, OpenCV camera axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_from_camera: Option<[[f64; 4]; 4]>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn project_inverts_back_project() {
+        let k = Intrinsics::from_fovy(45.0, 640, 480);
+        assert!((k.fy - 240.0 / (22.5f64).to_radians().tan()).abs() < 1e-9);
+        let p = k.back_project(100.0, 400.0, 0.8);
+        let (u, v) = k.project(&p).unwrap();
+        assert!((u - 100.0).abs() < 1e-9 && (v - 400.0).abs() < 1e-9);
+        assert!(k.project(&Point3::new(0.0, 0.0, -1.0)).is_none());
+    }
+}

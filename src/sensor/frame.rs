@@ -1,0 +1,149 @@
+//! `Frame`: what an RGB-D sensor gives the detector, and its files on disk.
+
+use super::camera::{CameraFile, Intrinsics};
+use crate::error::{Error, Result};
+use image::{ExtendedColorType, ImageEncoder, codecs::png::PngEncoder};
+use nalgebra::Isometry3;
+use std::path::{Path, PathBuf};
+
+/// Millimetres: the unit of `depth.png`.
+pub const DEPTH_SCALE_MM: f64 = 0.001;
+
+/// One RGB-D frame, rows top to bottom, colour registered to depth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// RGB8, `3 * width * height` bytes.
+    pub color: Vec<u8>,
+    /// z in the OpenCV camera frame (m); NaN = no reading.
+    pub depth: Vec<f32>,
+    pub intrinsics: Intrinsics,
+    /// Where the camera is, when known (simulated frames).
+    pub world_from_camera: Option<Isometry3<f64>>,
+}
+
+impl Frame {
+    pub fn width(&self) -> u32 {
+        self.intrinsics.width
+    }
+    pub fn height(&self) -> u32 {
+        self.intrinsics.height
+    }
+
+    /// Depth at pixel (u, v) in metres, None where there is no reading.
+    pub fn depth_at(&self, u: u32, v: u32) -> Option<f32> {
+        let d = self.depth[(v * self.width() + u) as usize];
+        d.is_finite().then_some(d)
+    }
+
+    /// Colour at pixel (u, v).
+    pub fn color_at(&self, u: u32, v: u32) -> [u8; 3] {
+        let i = 3 * (v * self.width() + u) as usize;
+        [self.color[i], self.color[i + 1], self.color[i + 2]]
+    }
+
+    /// `camera.json` contents for this frame.
+    pub fn camera_file(&self) -> CameraFile {
+        let k = &self.intrinsics;
+        CameraFile {
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            width: k.width,
+            height: k.height,
+            depth_scale: Some(DEPTH_SCALE_MM),
+            world_from_camera: self
+                .world_from_camera
+                .as_ref()
+                .map(crate::geometry::to_row_major_4x4),
+        }
+    }
+}
+
+/// Depth in metres to uint16 millimetres; 0 = no reading (also beyond 65.5 m).
+pub fn depth_to_mm(depth: &[f32]) -> Vec<u16> {
+    depth
+        .iter()
+        .map(|&d| {
+            let mm = (d as f64 / DEPTH_SCALE_MM).round();
+            if d.is_finite() && mm >= 1.0 && mm <= u16::MAX as f64 {
+                mm as u16
+            } else {
+                0
+            }
+        })
+        .collect()
+}
+
+/// PNG bytes of an RGB8 image.
+pub fn encode_rgb_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
+    encode_png(rgb, width, height, ExtendedColorType::Rgb8)
+}
+
+/// PNG bytes of a 16-bit grey image.
+pub fn encode_u16_png(values: &[u16], width: u32, height: u32) -> Result<Vec<u8>> {
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    encode_png(&bytes, width, height, ExtendedColorType::L16)
+}
+
+fn encode_png(bytes: &[u8], width: u32, height: u32, kind: ExtendedColorType) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    PngEncoder::new(&mut out)
+        .write_image(bytes, width, height, kind)
+        .map_err(|e| Error::Usage(format!("PNG encoding failed: {e}")))?;
+    Ok(out)
+}
+
+/// Writes a set of files so that a reader never sees half of them: each goes
+/// to a hidden temporary name first and all are renamed once all are written.
+pub fn write_files_atomically(dir: &Path, files: &[(&str, Vec<u8>)]) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut staged = Vec::new();
+    let cleanup = |staged: &[(PathBuf, PathBuf)]| {
+        for (tmp, _) in staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+    };
+    for (name, bytes) in files {
+        let target = dir.join(name);
+        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        if let Err(e) = std::fs::write(&tmp, bytes) {
+            cleanup(&staged);
+            let _ = std::fs::remove_file(&tmp);
+            return Err(Error::io(&tmp, e));
+        }
+        staged.push((tmp, target));
+    }
+    for (tmp, target) in &staged {
+        std::fs::rename(tmp, target).map_err(|e| Error::io(target, e))?;
+    }
+    Ok(staged.into_iter().map(|(_, target)| target).collect())
+}
+
+/// Writes `color.png`, `depth.png` (uint16 mm) and `camera.json` of a frame,
+/// plus any extra files, into `dir`.
+pub fn write_frame(dir: &Path, frame: &Frame, extra: Vec<(&str, Vec<u8>)>) -> Result<Vec<PathBuf>> {
+    let (w, h) = (frame.width(), frame.height());
+    let camera = serde_json::to_vec_pretty(&frame.camera_file()).expect("camera.json serialises");
+    let mut files = vec![
+        ("color.png", encode_rgb_png(&frame.color, w, h)?),
+        (
+            "depth.png",
+            encode_u16_png(&depth_to_mm(&frame.depth), w, h)?,
+        ),
+        ("camera.json", camera),
+    ];
+    files.extend(extra);
+    write_files_atomically(dir, &files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn depth_to_mm_rounds_and_marks_missing() {
+        let mm = depth_to_mm(&[1.2344, 1.2346, f32::NAN, 0.0, 70.0, -1.0]);
+        assert_eq!(mm, vec![1234, 1235, 0, 0, 0, 0]);
+    }
+}
