@@ -82,7 +82,7 @@ pub fn encode_rgb_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
 
 /// PNG bytes of a 16-bit grey image.
 pub fn encode_u16_png(values: &[u16], width: u32, height: u32) -> Result<Vec<u8>> {
-    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
     encode_png(&bytes, width, height, ExtendedColorType::L16)
 }
 

@@ -187,7 +187,15 @@ fn load(name: &CStr, vfs: *const ffi::mjVFS) -> Result<Model, String> {
     let raw =
         unsafe { ffi::mj_loadXML(name.as_ptr(), vfs, error.as_mut_ptr(), ERROR_LEN as c_int) };
     match NonNull::new(raw) {
-        Some(raw) => Ok(Model { raw }),
+        Some(mut raw) => {
+            // No multisampling: a multisampled depth buffer is read back from
+            // one sample, a fraction of a pixel off the pixel centre (measured
+            // (-0.125, +0.375) px with 4 samples), and segmentation ids would
+            // blend at object borders. A depth sensor samples pixel centres.
+            // SAFETY: the model was just created and nothing else refers to it.
+            unsafe { raw.as_mut().vis.quality.offsamples = 0 };
+            Ok(Model { raw })
+        }
         None => {
             // SAFETY: MuJoCo NUL-terminates the message within ERROR_LEN.
             let msg = unsafe { CStr::from_ptr(error.as_ptr()) }
