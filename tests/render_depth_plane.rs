@@ -4,28 +4,21 @@
 
 mod common;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use std::process::Command;
 
 const W: u32 = 160;
 const H: u32 = 120;
 const FOVY_DEG: f64 = 45.0;
 
-/// Expected depth at each pixel for a camera at `pos` with MuJoCo axes
-/// `x` (right) and `y` (up) over the plane z = 0; computed here from the
-/// pinhole model alone, independently of the renderer's own conversions.
-fn expected_plane_depth(pos: Vector3<f64>, x: Vector3<f64>, y: Vector3<f64>) -> Vec<f64> {
-    let (x, y) = (x.normalize(), y.normalize());
-    let z = x.cross(&y);
-    // OpenCV camera axes: x right, y down, z forward.
-    let r = Matrix3::from_columns(&[x, -y, -z]);
-    let f = (H as f64 / 2.0) / (FOVY_DEG.to_radians() / 2.0).tan();
-    let (cx, cy) = ((W as f64 - 1.0) / 2.0, (H as f64 - 1.0) / 2.0);
+/// Expected depth at each pixel over the plane z = 0: where the pixel's ray,
+/// computed from the pinhole model alone, meets the plane.
+fn expected_plane_depth(cam: &common::TestCamera) -> Vec<f64> {
     let mut out = Vec::new();
     for v in 0..H {
         for u in 0..W {
-            let dir = r * Vector3::new((u as f64 - cx) / f, (v as f64 - cy) / f, 1.0);
-            out.push(-pos.z / dir.z); // ray parameter = depth, as dir has unit camera z
+            // The ray has unit camera depth, so its parameter at the plane is the depth.
+            out.push(-cam.pos.z / cam.ray(u as f64, v as f64).z);
         }
     }
     out
@@ -73,23 +66,23 @@ fn straight_down_plane_is_one_metre_everywhere() {
 
 #[test]
 fn oblique_plane_matches_ray_intersection() {
-    let (pos, x, y) = (
-        Vector3::new(0.1, -0.6, 0.8),
-        Vector3::new(1.0, 0.0, 0.0),
-        Vector3::new(0.0, 0.8, 0.6),
+    let cam = common::TestCamera::new(
+        [0.1, -0.6, 0.8],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.8, 0.6],
+        FOVY_DEG,
+        W,
+        H,
     );
-    let cam = format!(
-        r#"<camera name="cam" pos="0.1 -0.6 0.8" xyaxes="1 0 0 0 .8 .6" fovy="{FOVY_DEG}"/>"#
-    );
-    let view = common::render_xml(&common::world(W, H, "", &cam), "cam");
-    let expected = expected_plane_depth(pos, x, y);
+    let view = common::render_xml(&common::world(W, H, "", &cam.xml("cam")), "cam");
+    let expected = expected_plane_depth(&cam);
     assert_depth_matches(&view.frame.depth, &expected, 1e-3, "oblique");
     // The pose written to camera.json is the one the depth was rendered from.
     let pose = view
         .frame
         .world_from_camera
         .expect("simulated frames know their pose");
-    assert!((pose.translation.vector - pos).norm() < 1e-9);
+    assert!((pose.translation.vector - cam.pos).norm() < 1e-9);
     let forward = pose.rotation * Vector3::z();
     assert!(
         (forward - Vector3::new(0.0, 0.6, -0.8)).norm() < 1e-9,

@@ -3,6 +3,7 @@
 
 use edgegrasp::sim::mujoco::{Data, Model, RenderOptions, Renderer};
 use edgegrasp::sim::{CameraView, render_camera};
+use nalgebra::{Matrix3, Vector3};
 
 /// A world with a large grey ground plane at z = 0, explicit clip planes and
 /// a purely ambient white headlight, so that every surface renders in exactly
@@ -40,4 +41,62 @@ pub fn render_xml(xml: &str, camera: &str) -> CameraView {
 pub fn read_u16_png(path: &std::path::Path) -> (u32, u32, Vec<u16>) {
     let img = image::open(path).expect("png").into_luma16();
     (img.width(), img.height(), img.into_raw())
+}
+
+/// A pinhole camera defined here from first principles (MuJoCo's `xyaxes`
+/// and `fovy`), to check the renderer's images against independent maths.
+pub struct TestCamera {
+    pub pos: Vector3<f64>,
+    /// Columns: OpenCV camera axes (x right, y down, z forward) in the world.
+    pub world_from_cv: Matrix3<f64>,
+    pub f: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub fovy_deg: f64,
+    x: Vector3<f64>,
+    y: Vector3<f64>,
+}
+
+impl TestCamera {
+    pub fn new(
+        pos: [f64; 3],
+        x: [f64; 3],
+        y: [f64; 3],
+        fovy_deg: f64,
+        width: u32,
+        height: u32,
+    ) -> TestCamera {
+        let (x, y) = (Vector3::from(x).normalize(), Vector3::from(y).normalize());
+        let z = x.cross(&y);
+        TestCamera {
+            pos: Vector3::from(pos),
+            world_from_cv: Matrix3::from_columns(&[x, -y, -z]),
+            f: (height as f64 / 2.0) / (fovy_deg.to_radians() / 2.0).tan(),
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
+            fovy_deg,
+            x,
+            y,
+        }
+    }
+
+    /// The MJCF element for this camera.
+    pub fn xml(&self, name: &str) -> String {
+        let (p, x, y) = (self.pos, self.x, self.y);
+        format!(
+            r#"<camera name="{name}" pos="{} {} {}" xyaxes="{} {} {} {} {} {}" fovy="{}"/>"#,
+            p.x, p.y, p.z, x.x, x.y, x.z, y.x, y.y, y.z, self.fovy_deg
+        )
+    }
+
+    /// World direction of the ray through pixel (u, v), scaled to unit camera depth.
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        self.world_from_cv * Vector3::new((u - self.cx) / self.f, (v - self.cy) / self.f, 1.0)
+    }
+
+    /// Pixel coordinates of a world point.
+    pub fn project(&self, world: Vector3<f64>) -> (f64, f64) {
+        let p = self.world_from_cv.transpose() * (world - self.pos);
+        (self.f * p.x / p.z + self.cx, self.f * p.y / p.z + self.cy)
+    }
 }
