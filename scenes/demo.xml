@@ -3,7 +3,6 @@
 <mujoco model="edgegrasp_demo">
   <visual>
     <global offwidth="640" offheight="480"/>
-    <quality shadowsize="0"/>
   </visual>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1=".55 .5 .45" rgb2=".5 .45 .4" width="64" height="64"/>

@@ -1,0 +1,47 @@
+//! Fact: rendering is a pure function of the state. Two renders of the same
+//! state, by one renderer or by two, are bit-identical.
+
+mod common;
+
+use edgegrasp::sim::mujoco::{Data, Model, RenderOptions, Renderer};
+use edgegrasp::sim::render_camera;
+
+#[test]
+fn same_state_renders_bit_identically() {
+    let bodies = r#"
+      <body pos="0 0 .03" euler="0 0 20"><freejoint/><geom type="box" size=".05 .02 .03" rgba=".8 .2 .1 1"/></body>
+      <body pos=".08 .05 .04"><freejoint/><geom type="cylinder" size=".03 .04" rgba=".1 .3 .8 1"/></body>
+      <body pos="-.07 .04 .02"><freejoint/><geom type="sphere" size=".02" rgba=".2 .7 .2 1"/></body>"#;
+    let cam = r#"<camera name="cam" pos="0 -.4 .45" xyaxes="1 0 0 0 .75 .66" fovy="45"/>"#;
+    let model = Model::from_xml_str(&common::world(200, 150, bodies, cam)).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    data.step_for(0.2).expect("a stable settle");
+    let options = RenderOptions {
+        shadows: true,
+        ..Default::default()
+    };
+    let mut first = Renderer::new(&model).unwrap();
+    let a = render_camera(&mut first, &mut data, "cam", &options).unwrap();
+    let b = render_camera(&mut first, &mut data, "cam", &options).unwrap();
+    let mut second = Renderer::new(&model).unwrap();
+    let c = render_camera(&mut second, &mut data, "cam", &options).unwrap();
+    for (other, what) in [(&b, "same renderer"), (&c, "second renderer")] {
+        assert!(a.frame.color == other.frame.color, "{what}: colour differs");
+        let same_depth = a
+            .frame
+            .depth
+            .iter()
+            .zip(&other.frame.depth)
+            .all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same_depth, "{what}: depth differs");
+        assert!(
+            a.segmentation == other.segmentation,
+            "{what}: segmentation differs"
+        );
+    }
+    // The scene is not trivially empty: three bodies are in view.
+    let mut bodies_seen: Vec<u32> = a.segmentation.clone();
+    bodies_seen.sort_unstable();
+    bodies_seen.dedup();
+    assert_eq!(bodies_seen, vec![0, 1, 2, 3]);
+}
