@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod geometry;
+pub mod gripper;
 pub mod sensor;
 pub mod sim;
 

@@ -1,7 +1,8 @@
-//! Sensors: the camera model, `Frame`s and their files.
+//! Sensors: the camera model, `Frame`s, and their files (read and written).
 
 pub mod camera;
 pub mod frame;
+pub mod read;
 
 pub use camera::{CameraFile, Intrinsics};
 pub use frame::Frame;
