@@ -6,6 +6,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod detector;
 pub mod error;
 pub mod geometry;
 pub mod gripper;

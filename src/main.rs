@@ -41,8 +41,42 @@ enum Command {
         #[arg(long = "hide")]
         hidden_groups: Vec<usize>,
     },
+    /// Detect grasp handles in one RGB-D frame: handles.json, timings.json, overlay.png.
+    Detect(DetectArgs),
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
+}
+
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["color", "pcd"])))]
+struct DetectArgs {
+    /// Colour image (PNG: RGB8; RGBA and grey accepted).
+    #[arg(long, requires_all = ["depth", "camera"])]
+    color: Option<PathBuf>,
+    /// Depth image: 16-bit PNG (scaled by --depth-scale) or .npy (float32 m or uint16 mm).
+    #[arg(long, requires = "color")]
+    depth: Option<PathBuf>,
+    /// Organized PCD (x y z + rgb/rgba), instead of --color/--depth.
+    #[arg(long, conflicts_with_all = ["color", "depth"])]
+    pcd: Option<PathBuf>,
+    /// camera.json (fx fy cx cy width height); optional with --pcd (then fitted to the cloud).
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// Metres per depth-PNG unit (default: camera.json's depth_scale, else 0.001).
+    #[arg(long)]
+    depth_scale: Option<f64>,
+    /// Detector configuration (TOML; missing fields take their defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Gripper model (TOML).
+    #[arg(long, default_value = "gripper_models/franka_hand.toml")]
+    gripper: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the paper's Fig. 4 panels into this folder.
+    #[arg(long)]
+    debug: Option<PathBuf>,
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -77,6 +111,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Detect(args) => detect(args),
         Command::Info => {
             mujoco::init()?;
             println!("edgegrasp {}", env!("CARGO_PKG_VERSION"));
@@ -85,6 +120,90 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn detect(args: DetectArgs) -> Result<()> {
+    use edgegrasp::detector::{Detector, DetectorConfig, output, overlay};
+    use edgegrasp::sensor::{frame::write_files_atomically, read};
+    let config = match &args.config {
+        Some(path) => DetectorConfig::from_file(path)?,
+        None => DetectorConfig::default(),
+    };
+    let hand = edgegrasp::gripper::GripperModel::from_file(&args.gripper)?;
+    let frame = match (&args.pcd, &args.color, &args.depth) {
+        (Some(pcd), _, _) => {
+            let k = args.camera.as_deref().map(read::read_camera).transpose()?;
+            let k = k.map(|c| edgegrasp::sensor::Intrinsics {
+                fx: c.fx,
+                fy: c.fy,
+                cx: c.cx,
+                cy: c.cy,
+                width: c.width,
+                height: c.height,
+            });
+            read::read_pcd(pcd, k)?
+        }
+        (None, Some(color), Some(depth)) => {
+            let camera = args
+                .camera
+                .as_deref()
+                .ok_or_else(|| Error::Usage("--camera is required with --color".into()))?;
+            read::read_frame(color, depth, camera, args.depth_scale)?
+        }
+        _ => {
+            return Err(Error::Usage(
+                "give --color, --depth and --camera, or --pcd".into(),
+            ));
+        }
+    };
+    let detector = Detector::new(config, hand);
+    let detection = detector.detect(&frame);
+    let picture = overlay::overlay(&frame, &detection).png()?;
+    let files = write_files_atomically(
+        &args.out,
+        &[
+            ("handles.json", output::handles_json(&detection)),
+            ("timings.json", output::timings_json(&detection)),
+            ("overlay.png", picture),
+        ],
+    )?;
+    if let Some(dir) = &args.debug {
+        let panels: Vec<(&str, Vec<u8>)> = overlay::debug_panels(&frame, &detector, &detection)
+            .into_iter()
+            .map(|(name, canvas)| canvas.png().map(|png| (name, png)))
+            .collect::<Result<_>>()?;
+        write_files_atomically(dir, &panels)?;
+    }
+    let t = &detection.timings;
+    println!(
+        "{} valid handles of {} hypotheses on {} segments ({} valid points) in {:.1} ms",
+        detection.handles().count(),
+        detection.candidates.len(),
+        detection.segmentation.segments.len(),
+        detection.valid_points,
+        t.total_ms
+    );
+    println!("rank   cost    a_b  a_axis   c_z(m)  width(m)  centre (m, camera)");
+    for c in detection.handles().take(5) {
+        let f = c.features.as_ref();
+        let show = |v: Option<f64>| v.map_or("    -".to_string(), |v| format!("{v:5.3}"));
+        println!(
+            "{:>4}  {}  {}  {}  {}    {:.3}  ({:.3}, {:.3}, {:.3})",
+            c.rank.unwrap_or(0),
+            show(c.cost),
+            show(f.map(|f| f.a_b)),
+            show(f.map(|f| f.a_axis)),
+            show(f.map(|f| f.c_z)),
+            c.width,
+            c.center[0],
+            c.center[1],
+            c.center[2]
+        );
+    }
+    for f in files {
+        println!("  {}", f.display());
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {

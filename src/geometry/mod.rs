@@ -1,5 +1,8 @@
-//! Poses and frames. Names carry their frames: `world_from_camera` maps camera
-//! coordinates to world coordinates.
+//! Poses, frames and the small linear algebra of the detector. Names carry
+//! their frames: `world_from_camera` maps camera coordinates to world coordinates.
+
+pub mod eigen;
+pub mod line;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 

@@ -1,0 +1,218 @@
+//! Stage 0 (paper, "Segment the cloud into patches", input): the organized
+//! cloud from depth and K, with per-pixel normals and curvature from the
+//! organized neighbourhood, never mixing points across a depth discontinuity.
+
+use super::config::DetectorConfig;
+use crate::geometry::eigen::{symmetric3_eigenvalues, symmetric3_eigenvector};
+use crate::sensor::{Frame, Intrinsics};
+use nalgebra::{Matrix3, Vector3};
+
+/// The organized point cloud of a frame and its differential geometry.
+#[derive(Clone, Debug)]
+pub struct Cloud {
+    pub width: usize,
+    pub height: usize,
+    pub intrinsics: Intrinsics,
+    /// Camera-frame points (m); NaN where there is no reading.
+    pub points: Vec<Vector3<f32>>,
+    /// Unit normals facing the camera; NaN where undefined.
+    pub normals: Vec<Vector3<f32>>,
+    /// lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local scatter; NaN where undefined.
+    pub curvature: Vec<f32>,
+}
+
+impl Cloud {
+    pub fn is_valid(&self, i: usize) -> bool {
+        self.points[i].z.is_finite()
+    }
+    pub fn has_normal(&self, i: usize) -> bool {
+        self.normals[i].x.is_finite()
+    }
+    pub fn valid_points(&self) -> usize {
+        (0..self.points.len()).filter(|&i| self.is_valid(i)).count()
+    }
+}
+
+/// Whether two depths lie on one surface: |z1 - z2| <= ratio * min(z1, z2).
+#[inline]
+pub fn same_surface(z1: f32, z2: f32, ratio: f32) -> bool {
+    (z1 - z2).abs() <= ratio * z1.min(z2)
+}
+
+/// Summed-area table of the 10 moments of the valid points (count, x, y, z, and the 6 products).
+struct Moments {
+    stride: usize,
+    sums: Vec<[f64; 10]>,
+}
+
+impl Moments {
+    fn new(points: &[Vector3<f32>], width: usize, height: usize) -> Moments {
+        let stride = width + 1;
+        let mut sums = vec![[0.0f64; 10]; stride * (height + 1)];
+        for v in 0..height {
+            let mut row = [0.0f64; 10];
+            for u in 0..width {
+                let p = points[v * width + u];
+                if p.z.is_finite() {
+                    let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
+                    let m = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
+                    for k in 0..10 {
+                        row[k] += m[k];
+                    }
+                }
+                let above = sums[v * stride + u + 1];
+                let cell = &mut sums[(v + 1) * stride + u + 1];
+                for k in 0..10 {
+                    cell[k] = above[k] + row[k];
+                }
+            }
+        }
+        Moments { stride, sums }
+    }
+
+    /// Moments over pixels [u0, u1) x [v0, v1).
+    fn window(&self, u0: usize, v0: usize, u1: usize, v1: usize) -> [f64; 10] {
+        let s = self.stride;
+        let (a, b, c, d) = (
+            &self.sums[v0 * s + u0],
+            &self.sums[v0 * s + u1],
+            &self.sums[v1 * s + u0],
+            &self.sums[v1 * s + u1],
+        );
+        std::array::from_fn(|k| d[k] - b[k] - c[k] + a[k])
+    }
+}
+
+/// Normal (facing the camera at the origin) and curvature from the moments of a neighbourhood.
+fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>, f32)> {
+    let n = m[0];
+    if n < 6.0 {
+        return None;
+    }
+    let mean = Vector3::new(m[1], m[2], m[3]) / n;
+    let cov = Matrix3::new(
+        m[4] / n - mean.x * mean.x,
+        m[5] / n - mean.x * mean.y,
+        m[6] / n - mean.x * mean.z,
+        m[5] / n - mean.x * mean.y,
+        m[7] / n - mean.y * mean.y,
+        m[8] / n - mean.y * mean.z,
+        m[6] / n - mean.x * mean.z,
+        m[8] / n - mean.y * mean.z,
+        m[9] / n - mean.z * mean.z,
+    );
+    let l = symmetric3_eigenvalues(&cov);
+    let trace = l[0] + l[1] + l[2];
+    if trace <= 0.0 || !trace.is_finite() {
+        return None;
+    }
+    let mut normal = symmetric3_eigenvector(&cov, l[2])?;
+    if normal.dot(&at.cast::<f64>()) > 0.0 {
+        normal = -normal;
+    }
+    Some((normal.cast::<f32>(), (l[2].max(0.0) / trace) as f32))
+}
+
+/// Builds the cloud and its normals. Windows wholly on one surface use the
+/// summed-area table (O(1) a pixel); windows across a discontinuity or a hole
+/// fall back to an explicit sum over the neighbours on the centre's surface.
+pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
+    let (w, h) = (frame.width() as usize, frame.height() as usize);
+    let k = &frame.intrinsics;
+    let points: Vec<Vector3<f32>> = (0..w * h)
+        .map(|i| {
+            let z = frame.depth[i];
+            if !(z.is_finite() && z > 0.0) {
+                return Vector3::repeat(f32::NAN);
+            }
+            let (u, v) = ((i % w) as f64, (i / w) as f64);
+            let p = k.back_project(u, v, z as f64);
+            Vector3::new(p.x as f32, p.y as f32, z)
+        })
+        .collect();
+    let ratio = config.discontinuity_ratio;
+    // broken[i]: i has no reading, or a jump to its right or lower neighbour.
+    let broken: Vec<f32> = (0..w * h)
+        .map(|i| {
+            let z = points[i].z;
+            let jump = |j: usize| points[j].z.is_finite() && !same_surface(z, points[j].z, ratio);
+            let bad =
+                !z.is_finite() || (i % w + 1 < w && jump(i + 1)) || (i / w + 1 < h && jump(i + w));
+            if bad { 1.0 } else { 0.0 }
+        })
+        .collect();
+    let broken_sum = summed_area(&broken, w, h);
+    let moments = Moments::new(&points, w, h);
+    let r = config.normal_radius_px;
+    let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
+    let mut curvature = vec![f32::NAN; w * h];
+    for v in 0..h {
+        let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
+        for u in 0..w {
+            let i = v * w + u;
+            let p = points[i];
+            if !p.z.is_finite() {
+                continue;
+            }
+            let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
+            let clean = window_sum(&broken_sum, w, u0, v0, u1, v1) == 0.0;
+            let m = if clean {
+                moments.window(u0, v0, u1, v1)
+            } else {
+                explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
+            };
+            if let Some((n, c)) = normal_from_moments(&m, p) {
+                normals[i] = n;
+                curvature[i] = c;
+            }
+        }
+    }
+    Cloud {
+        width: w,
+        height: h,
+        intrinsics: *k,
+        points,
+        normals,
+        curvature,
+    }
+}
+
+fn explicit_moments(
+    points: &[Vector3<f32>],
+    w: usize,
+    win: (usize, usize, usize, usize),
+    z: f32,
+    ratio: f32,
+) -> [f64; 10] {
+    let (u0, v0, u1, v1) = win;
+    let mut m = [0.0f64; 10];
+    for vv in v0..v1 {
+        for q in &points[vv * w + u0..vv * w + u1] {
+            if q.z.is_finite() && same_surface(z, q.z, ratio) {
+                let (x, y, z) = (q.x as f64, q.y as f64, q.z as f64);
+                let add = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
+                for k in 0..10 {
+                    m[k] += add[k];
+                }
+            }
+        }
+    }
+    m
+}
+
+fn summed_area(values: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let mut s = vec![0.0f32; (w + 1) * (h + 1)];
+    for v in 0..h {
+        let mut row = 0.0;
+        for u in 0..w {
+            row += values[v * w + u];
+            s[(v + 1) * (w + 1) + u + 1] = s[v * (w + 1) + u + 1] + row;
+        }
+    }
+    s
+}
+
+fn window_sum(s: &[f32], w: usize, u0: usize, v0: usize, u1: usize, v1: usize) -> f32 {
+    let st = w + 1;
+    s[v1 * st + u1] - s[v0 * st + u1] - s[v1 * st + u0] + s[v0 * st + u0]
+}

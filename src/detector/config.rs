@@ -1,0 +1,177 @@
+//! `DetectorConfig`: every threshold of the pipeline, with its default. An
+//! ablation or a sweep is a TOML file, not a code change.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which of the paper's three tests run. A switched-off test passes everything.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Stages {
+    /// Criterion 1, the gap hypothesis (g > t on both sides, width <= d). (default: true)
+    pub gap: bool,
+    /// Criterion 3, parallel boundary lines. (default: true)
+    pub parallel: bool,
+    /// Criterion 2, the occlusion filter along the approach. (default: true)
+    pub occlusion: bool,
+}
+
+impl Default for Stages {
+    fn default() -> Self {
+        Stages {
+            gap: true,
+            parallel: true,
+            occlusion: true,
+        }
+    }
+}
+
+/// All detector thresholds. Lengths in metres, angles in degrees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorConfig {
+    pub stages: Stages,
+
+    // --- stage 0: cloud, normals, curvature
+    /// Half-size of the pixel window for normals and curvature: (2r+1)^2 pixels. (default: 3)
+    pub normal_radius_px: usize,
+    /// Neighbours whose depths differ by more than this fraction of the depth are
+    /// on another surface: never mixed into a normal, never grown into. (default: 0.02)
+    pub discontinuity_ratio: f32,
+
+    // --- stage 1: region-growing segments (Rabbani 2006, PCL semantics)
+    /// A neighbour joins a segment when its normal is within this angle of the seed's. (default: 4.0)
+    pub smoothness_deg: f32,
+    /// A member becomes a seed when its curvature (lambda_min / trace) is below this. (default: 0.03)
+    pub curvature_threshold: f32,
+    /// Segments with fewer points are dropped. (default: 60)
+    pub min_segment_points: usize,
+
+    // --- stage 2: gap hypotheses (criterion 1)
+    /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
+    pub centres_per_axis: usize,
+    /// Free space a finger needs beyond its thickness t beside the object (m). (default: 0.004)
+    pub gap_margin: f64,
+    /// Points a finger slab may hold and still count as free (sensor noise). (default: 4)
+    pub gap_noise_points: usize,
+    /// Shallowest useful grasp: how far the fingers must reach below the top (m). (default: 0.008)
+    pub min_grasp_depth: f64,
+
+    // --- stage 3: boundary lines (criterion 3)
+    /// Gaussian sigma of the Canny pre-blur (px), as PCL's RGB Canny. (default: 1.0)
+    pub canny_sigma: f32,
+    /// Canny hysteresis thresholds on the Sobel magnitude of (r+g+b)/3. (default: 40, 100)
+    pub canny_low: f32,
+    pub canny_high: f32,
+    /// Depth edges: a jump larger than this fraction of the depth between neighbours. (default: 0.02)
+    pub depth_edge_ratio: f32,
+    /// Depth edges: curvature above this marks a high-curvature (crease) edge. (default: 0.06)
+    pub curvature_edge_threshold: f32,
+    /// A segment boundary point is kept (E_v) when a colour or depth edge lies within this (px). (default: 2)
+    pub edge_radius_px: usize,
+    /// Half-length of the boundary strip along f, as a multiple of the finger width w. (default: 0.5: the finger pad)
+    pub boundary_half_length: f64,
+    /// Fewest kept boundary points on a side to fit its line. (default: 6)
+    pub min_line_points: usize,
+    /// theta_r: largest angle between the two boundary lines (deg). (default: 10.0)
+    pub parallel_max_deg: f64,
+
+    // --- stage 4: occlusion filter (criterion 2)
+    /// How far above the handle the approach sweep starts (m): the pre-grasp stand-off. (default: 0.10)
+    pub approach_stroke: f64,
+    /// Points the swept fingers and palm may hold and still count as free. (default: 4)
+    pub occlusion_noise_points: usize,
+
+    // --- stage 5: ranking, f_c = w1 a_b + w2 a_axis + w3 c_z (the paper gives no values)
+    /// w1: weight of a_b = 1 - |u+ . u-|. (default: 1/3)
+    pub w1: f64,
+    /// w2: weight of a_axis = |a . u_mean|. (default: 1/3)
+    pub w2: f64,
+    /// w3: weight of c_z, the handle's depth normalised over the frame. (default: 1/3)
+    pub w3: f64,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            stages: Stages::default(),
+            normal_radius_px: 3,
+            discontinuity_ratio: 0.02,
+            smoothness_deg: 4.0,
+            curvature_threshold: 0.03,
+            min_segment_points: 60,
+            centres_per_axis: 3,
+            gap_margin: 0.004,
+            gap_noise_points: 4,
+            min_grasp_depth: 0.008,
+            canny_sigma: 1.0,
+            canny_low: 40.0,
+            canny_high: 100.0,
+            depth_edge_ratio: 0.02,
+            curvature_edge_threshold: 0.06,
+            edge_radius_px: 2,
+            boundary_half_length: 0.5,
+            min_line_points: 6,
+            parallel_max_deg: 10.0,
+            approach_stroke: 0.10,
+            occlusion_noise_points: 4,
+            w1: 1.0 / 3.0,
+            w2: 1.0 / 3.0,
+            w3: 1.0 / 3.0,
+        }
+    }
+}
+
+impl DetectorConfig {
+    /// Reads a TOML config; missing fields take their defaults, unknown ones are errors.
+    pub fn from_file(path: &Path) -> Result<DetectorConfig> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
+        let config: DetectorConfig = toml::from_str(&text)
+            .map_err(|e| Error::input(path, crate::gripper::one_line(&e.to_string())))?;
+        config.validate().map_err(|m| Error::input(path, m))?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("discontinuity_ratio", self.discontinuity_ratio as f64),
+            ("smoothness_deg", self.smoothness_deg as f64),
+            ("curvature_threshold", self.curvature_threshold as f64),
+            ("canny_sigma", self.canny_sigma as f64),
+            ("depth_edge_ratio", self.depth_edge_ratio as f64),
+            ("boundary_half_length", self.boundary_half_length),
+            ("parallel_max_deg", self.parallel_max_deg),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be positive, got {v}"));
+            }
+        }
+        let non_negative = [
+            ("gap_margin", self.gap_margin),
+            ("min_grasp_depth", self.min_grasp_depth),
+            ("approach_stroke", self.approach_stroke),
+            ("w1", self.w1),
+            ("w2", self.w2),
+            ("w3", self.w3),
+            ("canny_low", self.canny_low as f64),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be >= 0, got {v}"));
+            }
+        }
+        if self.canny_high < self.canny_low {
+            return Err("canny_high must be >= canny_low".into());
+        }
+        if self.normal_radius_px == 0 || self.normal_radius_px > 15 {
+            return Err("normal_radius_px must be within 1..=15".into());
+        }
+        if self.centres_per_axis == 0 || self.min_line_points < 2 {
+            return Err("centres_per_axis must be >= 1 and min_line_points >= 2".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,258 @@
+//! Stage 3a (paper, "Finding two boundary lines", E_c and E_d): colour edges
+//! by Canny on (r+g+b)/3, as PCL's RGB Canny, and depth edges as PCL's
+//! organized edge detection names them: occluding, occluded, NaN boundary,
+//! high curvature.
+
+use super::cloud::{Cloud, same_surface};
+use super::config::DetectorConfig;
+use crate::sensor::Frame;
+
+/// Depth edge kinds, as bit flags per pixel.
+pub mod depth_edge {
+    /// The nearer side of a depth jump.
+    pub const OCCLUDING: u8 = 1;
+    /// The farther side of a depth jump.
+    pub const OCCLUDED: u8 = 2;
+    /// A reading next to a pixel with none.
+    pub const NAN_BOUNDARY: u8 = 4;
+    /// A crease: curvature above the threshold.
+    pub const HIGH_CURVATURE: u8 = 8;
+}
+
+/// The edge maps of a frame, and their dilations for the "edge nearby" test.
+#[derive(Clone, Debug)]
+pub struct Edges {
+    /// E_c: Canny edges of the colour image.
+    pub color: Vec<bool>,
+    /// E_d: depth edge flags (see [`depth_edge`]), 0 = none.
+    pub depth: Vec<u8>,
+    /// A colour edge within `edge_radius_px`.
+    pub near_color: Vec<bool>,
+    /// A depth edge within `edge_radius_px`.
+    pub near_depth: Vec<bool>,
+}
+
+pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Edges {
+    let (w, h) = (cloud.width, cloud.height);
+    let grey: Vec<f32> = frame
+        .color
+        .chunks_exact(3)
+        .map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0)
+        .collect();
+    let color = canny(
+        &grey,
+        w,
+        h,
+        config.canny_sigma,
+        config.canny_low,
+        config.canny_high,
+    );
+    let depth = depth_edges(cloud, config);
+    let r = config.edge_radius_px;
+    Edges {
+        near_color: dilate(&color, w, h, r),
+        near_depth: dilate(&depth.iter().map(|&d| d != 0).collect::<Vec<_>>(), w, h, r),
+        color,
+        depth,
+    }
+}
+
+/// Depth edges between 4-neighbours.
+pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
+    let (w, h) = (cloud.width, cloud.height);
+    let mut flags = vec![0u8; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            let z = cloud.points[i].z;
+            if !z.is_finite() {
+                continue;
+            }
+            let mut f = 0u8;
+            let neighbours = [
+                (u > 0).then(|| i - 1),
+                (u + 1 < w).then(|| i + 1),
+                (v > 0).then(|| i - w),
+                (v + 1 < h).then(|| i + w),
+            ];
+            for j in neighbours.into_iter().flatten() {
+                let zj = cloud.points[j].z;
+                if !zj.is_finite() {
+                    f |= depth_edge::NAN_BOUNDARY;
+                } else if !same_surface(z, zj, config.depth_edge_ratio) {
+                    f |= if z < zj {
+                        depth_edge::OCCLUDING
+                    } else {
+                        depth_edge::OCCLUDED
+                    };
+                }
+            }
+            if cloud.curvature[i] > config.curvature_edge_threshold {
+                f |= depth_edge::HIGH_CURVATURE;
+            }
+            flags[i] = f;
+        }
+    }
+    flags
+}
+
+/// Canny edge detector: Gaussian blur, Sobel gradient, non-maximum
+/// suppression along the gradient, hysteresis between `low` and `high`.
+pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) -> Vec<bool> {
+    let blurred = gaussian_blur(grey, w, h, sigma);
+    let mut mag = vec![0.0f32; w * h];
+    let mut dir = vec![0u8; w * h];
+    for v in 1..h.saturating_sub(1) {
+        for u in 1..w - 1 {
+            let p = |du: isize, dv: isize| {
+                blurred[(v as isize + dv) as usize * w + (u as isize + du) as usize]
+            };
+            let gx = p(1, -1) + 2.0 * p(1, 0) + p(1, 1) - p(-1, -1) - 2.0 * p(-1, 0) - p(-1, 1);
+            let gy = p(-1, 1) + 2.0 * p(0, 1) + p(1, 1) - p(-1, -1) - 2.0 * p(0, -1) - p(1, -1);
+            let i = v * w + u;
+            mag[i] = gx.hypot(gy);
+            // Quantise the gradient direction to 0, 45, 90, 135 degrees.
+            let angle = gy.atan2(gx).to_degrees().rem_euclid(180.0);
+            dir[i] = ((angle + 22.5) / 45.0) as u8 % 4;
+        }
+    }
+    let mut strong = vec![0u8; w * h]; // 0 none, 1 weak, 2 strong
+    for v in 1..h.saturating_sub(1) {
+        for u in 1..w - 1 {
+            let i = v * w + u;
+            let m = mag[i];
+            if m < low {
+                continue;
+            }
+            let (a, b) = match dir[i] {
+                0 => (i - 1, i + 1),
+                1 => (i - w - 1, i + w + 1),
+                2 => (i - w, i + w),
+                _ => (i - w + 1, i + w - 1),
+            };
+            if m >= mag[a] && m > mag[b] {
+                strong[i] = if m >= high { 2 } else { 1 };
+            }
+        }
+    }
+    let mut edges = vec![false; w * h];
+    let mut stack: Vec<usize> = (0..w * h).filter(|&i| strong[i] == 2).collect();
+    for &i in &stack {
+        edges[i] = true;
+    }
+    while let Some(i) = stack.pop() {
+        let (u, v) = (i % w, i / w);
+        for dv in -1isize..=1 {
+            for du in -1isize..=1 {
+                let (nu, nv) = (u as isize + du, v as isize + dv);
+                if nu < 0 || nv < 0 || nu >= w as isize || nv >= h as isize {
+                    continue;
+                }
+                let j = nv as usize * w + nu as usize;
+                if !edges[j] && strong[j] == 1 {
+                    edges[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    edges
+}
+
+fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
+    let radius = (3.0 * sigma).ceil().max(1.0) as isize;
+    let kernel: Vec<f32> = (-radius..=radius)
+        .map(|x| (-(x * x) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total: f32 = kernel.iter().sum();
+    let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
+    let clamp = |x: isize, n: usize| x.clamp(0, n as isize - 1) as usize;
+    let mut tmp = vec![0.0f32; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            tmp[v * w + u] = kernel
+                .iter()
+                .enumerate()
+                .map(|(k, c)| c * img[v * w + clamp(u as isize + k as isize - radius, w)])
+                .sum();
+        }
+    }
+    let mut out = vec![0.0f32; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            out[v * w + u] = kernel
+                .iter()
+                .enumerate()
+                .map(|(k, c)| c * tmp[clamp(v as isize + k as isize - radius, h) * w + u])
+                .sum();
+        }
+    }
+    out
+}
+
+/// Square dilation of a mask by `r` pixels (separable max filter).
+pub fn dilate(mask: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
+    let mut rows = vec![false; w * h];
+    let mut left = vec![usize::MAX; w];
+    for v in 0..h {
+        let row = &mask[v * w..(v + 1) * w];
+        let mut last = None;
+        for u in 0..w {
+            if row[u] {
+                last = Some(u);
+            }
+            left[u] = last.map_or(usize::MAX, |l| u - l);
+        }
+        let mut next = None;
+        for u in (0..w).rev() {
+            if row[u] {
+                next = Some(u);
+            }
+            let right = next.map_or(usize::MAX, |n| n - u);
+            rows[v * w + u] = left[u].min(right) <= r;
+        }
+    }
+    let mut out = vec![false; w * h];
+    for u in 0..w {
+        for v in 0..h {
+            let (v0, v1) = (v.saturating_sub(r), (v + r).min(h - 1));
+            out[v * w + u] = (v0..=v1).any(|y| rows[y * w + u]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canny_finds_a_step_and_nothing_in_flat_areas() {
+        let (w, h) = (40, 30);
+        let grey: Vec<f32> = (0..w * h)
+            .map(|i| if i % w < 20 { 50.0 } else { 200.0 })
+            .collect();
+        let e = canny(&grey, w, h, 1.0, 40.0, 100.0);
+        for v in 3..h - 3 {
+            let cols: Vec<usize> = (0..w).filter(|&u| e[v * w + u]).collect();
+            assert!(
+                !cols.is_empty() && cols.iter().all(|&u| u == 19 || u == 20),
+                "row {v}: {cols:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn dilate_grows_by_radius() {
+        let (w, h) = (9, 7);
+        let mut m = vec![false; w * h];
+        m[3 * w + 4] = true;
+        let d = dilate(&m, w, h, 2);
+        for v in 0..h {
+            for u in 0..w {
+                let expect = (u as i32 - 4).abs() <= 2 && (v as i32 - 3).abs() <= 2;
+                assert_eq!(d[v * w + u], expect, "({u}, {v})");
+            }
+        }
+    }
+}

@@ -1,0 +1,234 @@
+//! Stage 2 (paper, "Finding The Gap", criterion 1: g > t): grasp hypotheses.
+//! The Darboux frame of a segment is (normal, PCA major, PCA minor); both
+//! in-plane axes are tried as the closing axis a, at several centres along the
+//! segment. The region examined is scaled by the segment's own width along a
+//! (not a fixed-radius sphere), and a hypothesis holds when that width fits
+//! the opening d and, on both sides, the slab a finger of thickness t and
+//! width w would go down is free of points.
+
+use super::cloud::Cloud;
+use super::config::DetectorConfig;
+use super::handle::{HandleFrame, LocalBox, points_in_box};
+use super::segments::Segment;
+use crate::gripper::GripperModel;
+use nalgebra::Vector3;
+
+/// A stage-1 hypothesis: where the fingers would close, and what the gap test found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GapHypothesis {
+    pub segment: u32,
+    pub frame: HandleFrame,
+    /// The span along a the fingers must straddle at c (m): from the free gap
+    /// on one side to the free gap on the other.
+    pub width: f64,
+    /// The top of the handle region along n (m, relative to c).
+    pub top: f64,
+    /// How far the fingers can reach below the top before meeting a point (m), at most l.
+    pub grasp_depth: f64,
+    /// width + 2 gap_margin <= d.
+    pub fits_opening: bool,
+    /// Points found in the finger slabs above the handle's top, per side (+a, -a);
+    /// 1 on a side where no free gap was found at all.
+    pub blocked_points: [usize; 2],
+    /// Criterion 1's verdict (true when the stage is switched off).
+    pub pass_gap: bool,
+}
+
+/// The strip of a segment where the fingers would touch: |phi - s| <= w / 2.
+fn strip(
+    cloud: &Cloud,
+    seg: &Segment,
+    a: &Vector3<f64>,
+    f: &Vector3<f64>,
+    s: f64,
+    half_w: f64,
+) -> Vec<(f64, f64)> {
+    seg.pixels
+        .iter()
+        .filter_map(|&i| {
+            let d = cloud.points[i as usize].cast::<f64>() - seg.centroid;
+            ((d.dot(f) - s).abs() <= half_w).then(|| (d.dot(a), d.dot(&seg.normal)))
+        })
+        .collect()
+}
+
+/// Centres along f: one in the middle of a short segment, else `count` spread
+/// so that each strip stays on the segment.
+fn centre_offsets(extent: (f64, f64), finger_width: f64, count: usize) -> Vec<f64> {
+    let span = extent.1 - extent.0;
+    if span <= finger_width || count == 1 {
+        return vec![(extent.0 + extent.1) / 2.0];
+    }
+    let usable = span - finger_width;
+    (0..count)
+        .map(|k| extent.0 + finger_width / 2.0 + usable * k as f64 / (count - 1) as f64)
+        .collect()
+}
+
+/// All stage-1 hypotheses of a frame (every candidate when the gap stage is off).
+pub fn gap_hypotheses(
+    cloud: &Cloud,
+    segments: &[Segment],
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> Vec<GapHypothesis> {
+    let mut out = Vec::new();
+    let half_w = hand.finger_width / 2.0;
+    for seg in segments {
+        let axes = [
+            (seg.minor, seg.major, seg.major_extent),
+            (seg.major, seg.minor, seg.minor_extent),
+        ];
+        for (closing, along, extent) in axes {
+            // f = n x a; `along` is f up to sign, so offsets along it carry over.
+            let finger = seg.normal.cross(&closing);
+            let sign = finger.dot(&along).signum();
+            for s in centre_offsets(extent, hand.finger_width, config.centres_per_axis) {
+                let s = s * sign;
+                let pts = strip(cloud, seg, &closing, &finger, s, half_w);
+                if pts.len() < config.min_line_points.max(3) {
+                    continue;
+                }
+                let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                    (lo.min(p.0), hi.max(p.0))
+                });
+                let top = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+                let center = seg.centroid + finger * s + closing * ((lo + hi) / 2.0);
+                let frame = HandleFrame {
+                    center,
+                    closing,
+                    finger,
+                    normal: seg.normal,
+                };
+                let h = examine_gap(cloud, seg.id, frame, hi - lo, top, hand, config);
+                if h.pass_gap || !config.stages.gap {
+                    out.push(GapHypothesis {
+                        pass_gap: h.pass_gap || !config.stages.gap,
+                        ..h
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Where the free gap beside the object starts on one side, searching outwards
+/// from the segment's edge: the first run of `t + gap_margin` along a where a
+/// finger could go down at least `min_grasp_depth` without meeting a point.
+/// Points passed on the way (the object's own sides, creases) are the object.
+fn gap_start(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    edge: f64,
+    reach: f64,
+    sign: f64,
+    top: f64,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> Option<f64> {
+    let (t, l, half_w) = (
+        hand.finger_thickness,
+        hand.finger_length,
+        hand.finger_width / 2.0,
+    );
+    let need = t + config.gap_margin;
+    let bin = (frame.center.z / cloud.intrinsics.fx).max(1e-3);
+    let bins = ((reach + need) / bin).ceil() as usize + 1;
+    let alpha = if sign > 0.0 {
+        (edge, edge + reach + need)
+    } else {
+        (-edge - reach - need, -edge)
+    };
+    let region = LocalBox::new(
+        alpha,
+        (-half_w, half_w),
+        (top - config.min_grasp_depth, top + l),
+    );
+    let mut occupied = vec![0usize; bins];
+    for q in points_in_box(cloud, frame, &region) {
+        let k = ((q.x.abs() - edge) / bin).max(0.0) as usize;
+        occupied[k.min(bins - 1)] += 1;
+    }
+    let run = (need / bin).ceil() as usize;
+    let max_start = ((reach / bin).floor() as usize).min(bins.saturating_sub(run));
+    (0..=max_start)
+        .find(|&k| occupied[k..k + run].iter().sum::<usize>() <= config.gap_noise_points)
+        .map(|k| edge + k as f64 * bin)
+}
+
+/// Criterion 1 for one centre and closing axis: a free gap of at least
+/// t (+ margin) on both sides, the object between them no wider than d.
+pub fn examine_gap(
+    cloud: &Cloud,
+    segment: u32,
+    frame: HandleFrame,
+    width: f64,
+    top: f64,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> GapHypothesis {
+    let (t, l, half_w) = (
+        hand.finger_thickness,
+        hand.finger_length,
+        hand.finger_width / 2.0,
+    );
+    // How far out a gap may start and still leave the fingers within d.
+    let reach = (hand.max_opening - width).max(0.0);
+    let starts = [1.0, -1.0]
+        .map(|sign| gap_start(cloud, &frame, width / 2.0, reach, sign, top, hand, config));
+    let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
+        let blocked_points = starts.map(|s| usize::from(s.is_none()));
+        return GapHypothesis {
+            segment,
+            frame,
+            width,
+            top,
+            grasp_depth: 0.0,
+            fits_opening: false,
+            blocked_points,
+            pass_gap: false,
+        };
+    };
+    // Centre the handle between the two gaps; the span between them is what the fingers straddle.
+    let frame = HandleFrame {
+        center: frame.center + frame.closing * ((plus - minus) / 2.0),
+        ..frame
+    };
+    let span = plus + minus;
+    let inner = span / 2.0;
+    let mut grasp_depth = l;
+    let mut blocked_points = [0usize; 2];
+    for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
+        let alpha = if sign > 0.0 {
+            (inner, inner + t)
+        } else {
+            (-inner - t, -inner)
+        };
+        let slab = LocalBox::new(alpha, (-half_w, half_w), (top - l, top + l));
+        let mut heights: Vec<f64> = points_in_box(cloud, &frame, &slab)
+            .iter()
+            .map(|q| q.z)
+            .collect();
+        heights.sort_by(|a, b| b.total_cmp(a));
+        blocked_points[side] = heights.iter().filter(|&&z| z > top).count();
+        // The highest points beyond the noise allowance decide how deep the finger gets.
+        let below: Vec<f64> = heights.into_iter().filter(|&z| z <= top).collect();
+        if let Some(&z) = below.get(config.gap_noise_points) {
+            grasp_depth = grasp_depth.min(top - z);
+        }
+    }
+    let fits_opening = span <= hand.max_opening;
+    let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
+        && grasp_depth >= config.min_grasp_depth;
+    GapHypothesis {
+        segment,
+        frame,
+        width: span,
+        top,
+        grasp_depth,
+        fits_opening,
+        blocked_points,
+        pass_gap: fits_opening && free,
+    }
+}

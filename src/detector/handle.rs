@@ -1,0 +1,106 @@
+//! The handle's local frame and the box queries every criterion is built on.
+
+use super::cloud::Cloud;
+use nalgebra::Vector3;
+
+/// h = (c, f, n, a): a handle's centre and axes, in the camera frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandleFrame {
+    /// c: the handle centre on the surface (m).
+    pub center: Vector3<f64>,
+    /// a: the closing axis, in the surface plane.
+    pub closing: Vector3<f64>,
+    /// f = n x a: along the fingers' contact lines.
+    pub finger: Vector3<f64>,
+    /// n: the surface normal, towards the camera; the approach is -n.
+    pub normal: Vector3<f64>,
+}
+
+impl HandleFrame {
+    /// Local coordinates (alpha along a, phi along f, nu along n) of a camera-frame point.
+    pub fn local(&self, p: Vector3<f64>) -> Vector3<f64> {
+        let d = p - self.center;
+        Vector3::new(
+            d.dot(&self.closing),
+            d.dot(&self.finger),
+            d.dot(&self.normal),
+        )
+    }
+
+    pub fn to_camera(&self, local: Vector3<f64>) -> Vector3<f64> {
+        self.center + self.closing * local.x + self.finger * local.y + self.normal * local.z
+    }
+}
+
+/// An axis-aligned box in a handle's local coordinates: [lo, hi] along a, f, n.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalBox {
+    pub lo: Vector3<f64>,
+    pub hi: Vector3<f64>,
+}
+
+impl LocalBox {
+    pub fn new(alpha: (f64, f64), phi: (f64, f64), nu: (f64, f64)) -> LocalBox {
+        LocalBox {
+            lo: Vector3::new(alpha.0, phi.0, nu.0),
+            hi: Vector3::new(alpha.1, phi.1, nu.1),
+        }
+    }
+
+    pub fn contains(&self, q: &Vector3<f64>) -> bool {
+        (0..3).all(|k| q[k] >= self.lo[k] && q[k] <= self.hi[k])
+    }
+
+    fn corners(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
+        (0..8).map(|i| {
+            Vector3::new(
+                if i & 1 == 0 { self.lo.x } else { self.hi.x },
+                if i & 2 == 0 { self.lo.y } else { self.hi.y },
+                if i & 4 == 0 { self.lo.z } else { self.hi.z },
+            )
+        })
+    }
+}
+
+/// The pixel rectangle [u0, u1) x [v0, v1) that holds a box's image.
+pub fn image_bounds(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+) -> (usize, usize, usize, usize) {
+    let k = &cloud.intrinsics;
+    let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for corner in b.corners() {
+        let p = frame.to_camera(corner);
+        if p.z < 1e-3 {
+            // The box reaches behind the camera: search the whole image.
+            return (0, 0, cloud.width, cloud.height);
+        }
+        let (u, v) = (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
+        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+    }
+    let clamp = |x: f64, n: usize| x.clamp(0.0, n as f64) as usize;
+    (
+        clamp(u0.floor(), cloud.width),
+        clamp(v0.floor(), cloud.height),
+        clamp(u1.ceil() + 1.0, cloud.width),
+        clamp(v1.ceil() + 1.0, cloud.height),
+    )
+}
+
+/// Local coordinates of every cloud point inside a box.
+pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Vector3<f64>> {
+    let (u0, v0, u1, v1) = image_bounds(cloud, frame, b);
+    let mut inside = Vec::new();
+    for v in v0..v1 {
+        for p in &cloud.points[v * cloud.width + u0..v * cloud.width + u1] {
+            if p.z.is_finite() {
+                let q = frame.local(p.cast::<f64>());
+                if b.contains(&q) {
+                    inside.push(q);
+                }
+            }
+        }
+    }
+    inside
+}

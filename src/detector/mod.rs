@@ -1,0 +1,299 @@
+//! The edge-based grasp-handle detector of Kundu & Kumar, stage by stage.
+//! It sees a [`Frame`] and nothing else: the same on a rendered frame and on
+//! a real sensor's. `Detector::detect` reads as the paper's flow diagram.
+//!
+//! Every stage-1 hypothesis goes through every later test (no short-circuit)
+//! and keeps each test's own verdict, so any combination of stages can be
+//! evaluated afterwards from the output alone.
+
+pub mod boundary;
+pub mod cloud;
+pub mod config;
+pub mod cost;
+pub mod edges;
+pub mod gap;
+pub mod handle;
+pub mod occlusion;
+pub mod output;
+pub mod overlay;
+pub mod segments;
+
+pub use config::{DetectorConfig, Stages};
+pub use cost::Features;
+
+use crate::geometry::line::Line2;
+use crate::gripper::GripperModel;
+use crate::sensor::Frame;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// One stage-1 hypothesis with every test's verdict, its features and rank.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    pub id: usize,
+    /// The segment (stage 1) it lies on.
+    pub segment: u32,
+    /// 1-based rank among the valid handles (all enabled tests passed); None otherwise.
+    pub rank: Option<usize>,
+    /// The last stage passed in pipeline order: 1 gap, 2 parallel, 3 occlusion.
+    pub stage: u8,
+    pub pass_gap: bool,
+    pub pass_parallel: bool,
+    pub pass_occlusion: bool,
+    /// Why the first failing test failed.
+    pub rejected: Option<String>,
+    /// f_c; None when a side has no boundary line (it ranks last).
+    pub cost: Option<f64>,
+    pub features: Option<Features>,
+    /// c: handle centre (m, camera frame).
+    pub center: [f64; 3],
+    /// The approach direction, -n (unit, camera frame).
+    pub approach: [f64; 3],
+    /// a: the closing axis (unit, camera frame).
+    pub closing: [f64; 3],
+    /// f = n x a (unit, camera frame).
+    pub finger: [f64; 3],
+    /// c in the image (px).
+    pub pixel: [f64; 2],
+    /// Object width along a at c (m).
+    pub width: f64,
+    /// How far the fingers reach below the handle's top (m).
+    pub grasp_depth: f64,
+    /// l+ and l- (px), when both were fitted.
+    pub lines: Option<[Line2; 2]>,
+    /// |E_s| and |E_v| on the + and - sides.
+    pub boundary_points: [usize; 2],
+    pub kept_points: [usize; 2],
+    /// Where the fingers close from along a (m from c).
+    pub contacts: [f64; 2],
+    /// Points found in the swept gripper volume.
+    pub points_in_path: usize,
+}
+
+impl Candidate {
+    /// Passed every enabled test.
+    pub fn is_valid(&self) -> bool {
+        self.pass_gap && self.pass_parallel && self.pass_occlusion
+    }
+}
+
+/// Milliseconds spent in each stage of one frame.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    pub cloud_ms: f64,
+    pub segments_ms: f64,
+    pub gap_ms: f64,
+    pub edges_ms: f64,
+    pub boundary_ms: f64,
+    pub occlusion_ms: f64,
+    pub cost_ms: f64,
+    pub total_ms: f64,
+}
+
+/// The detector's answer for one frame.
+#[derive(Clone, Debug)]
+pub struct Detection {
+    /// All hypotheses: the valid handles by rank first, then the rest by id.
+    pub candidates: Vec<Candidate>,
+    pub timings: Timings,
+    pub valid_points: usize,
+    /// Intermediate results, for the pictures.
+    pub segmentation: segments::Segmentation,
+    pub edges: edges::Edges,
+    pub cloud: cloud::Cloud,
+    /// The swept gripper boxes of each candidate, by id (for the occlusion panel).
+    pub hypotheses: Vec<gap::GapHypothesis>,
+}
+
+impl Detection {
+    /// The valid handles, best first.
+    pub fn handles(&self) -> impl Iterator<Item = &Candidate> {
+        self.candidates.iter().filter(|c| c.rank.is_some())
+    }
+}
+
+/// The detector: a configuration and a hand.
+#[derive(Clone, Debug)]
+pub struct Detector {
+    pub config: DetectorConfig,
+    pub hand: GripperModel,
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl Detector {
+    pub fn new(config: DetectorConfig, hand: GripperModel) -> Detector {
+        Detector { config, hand }
+    }
+
+    /// Runs the whole pipeline on one frame.
+    pub fn detect(&self, frame: &Frame) -> Detection {
+        let (cfg, hand) = (&self.config, &self.hand);
+        let start = Instant::now();
+        let mut timings = Timings::default();
+
+        let t = Instant::now();
+        let cloud = cloud::build_cloud(frame, cfg);
+        timings.cloud_ms = ms_since(t);
+
+        let t = Instant::now();
+        let segmentation = segments::grow_segments(&cloud, cfg);
+        timings.segments_ms = ms_since(t);
+
+        let t = Instant::now();
+        let hypotheses = gap::gap_hypotheses(&cloud, &segmentation.segments, hand, cfg);
+        timings.gap_ms = ms_since(t);
+
+        let t = Instant::now();
+        let edges = edges::detect_edges(frame, &cloud, cfg);
+        timings.edges_ms = ms_since(t);
+
+        let t = Instant::now();
+        let lines: Vec<boundary::BoundaryLines> = hypotheses
+            .iter()
+            .map(|h| {
+                boundary::boundary_lines(
+                    &cloud,
+                    &segmentation.segments[h.segment as usize],
+                    &edges,
+                    h,
+                    hand,
+                    cfg,
+                )
+            })
+            .collect();
+        timings.boundary_ms = ms_since(t);
+
+        let t = Instant::now();
+        let occlusions: Vec<occlusion::Occlusion> = hypotheses
+            .iter()
+            .zip(&lines)
+            .map(|(h, l)| occlusion::occlusion_filter(&cloud, h, l, hand, cfg))
+            .collect();
+        timings.occlusion_ms = ms_since(t);
+
+        let t = Instant::now();
+        let candidates = rank(&cloud, &hypotheses, &lines, &occlusions, cfg);
+        timings.cost_ms = ms_since(t);
+        timings.total_ms = ms_since(start);
+
+        let valid_points = cloud.valid_points();
+        Detection {
+            candidates,
+            timings,
+            valid_points,
+            segmentation,
+            edges,
+            cloud,
+            hypotheses,
+        }
+    }
+}
+
+/// Assembles the candidates, computes the features and cost, and ranks the valid ones.
+fn rank(
+    cloud: &cloud::Cloud,
+    hypotheses: &[gap::GapHypothesis],
+    lines: &[boundary::BoundaryLines],
+    occlusions: &[occlusion::Occlusion],
+    cfg: &DetectorConfig,
+) -> Vec<Candidate> {
+    let k = &cloud.intrinsics;
+    let mut out: Vec<Candidate> = hypotheses
+        .iter()
+        .zip(lines)
+        .zip(occlusions)
+        .enumerate()
+        .map(|(id, ((h, l), o))| {
+            let f = &h.frame;
+            let c = f.center;
+            let rejected = if !h.pass_gap {
+                Some("gap: does not fit the opening or a finger slab is blocked".to_string())
+            } else if !l.pass_parallel {
+                l.reason.clone()
+            } else if !o.pass_occlusion {
+                Some(format!(
+                    "occlusion: {} points in the gripper's approach path",
+                    o.points_in_path
+                ))
+            } else {
+                None
+            };
+            // Test verdicts of switched-off stages already read true.
+            let features = l.lines().map(|(plus, minus)| {
+                let (a_b, a_axis) =
+                    cost::line_features(&plus, &minus, cost::closing_in_image(k, f));
+                Features {
+                    a_b,
+                    a_axis,
+                    c_z: c.z,
+                    c_z_norm: 0.0,
+                }
+            });
+            Candidate {
+                id,
+                segment: h.segment,
+                rank: None,
+                stage: if !l.pass_parallel {
+                    1
+                } else if !o.pass_occlusion {
+                    2
+                } else {
+                    3
+                },
+                pass_gap: h.pass_gap,
+                pass_parallel: l.pass_parallel,
+                pass_occlusion: o.pass_occlusion,
+                rejected,
+                cost: None,
+                features,
+                center: c.into(),
+                approach: (-f.normal).into(),
+                closing: f.closing.into(),
+                finger: f.finger.into(),
+                pixel: [k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy],
+                width: h.width,
+                grasp_depth: h.grasp_depth,
+                lines: l.lines().map(|(p, m)| [p, m]),
+                boundary_points: [l.sides[0].boundary_points, l.sides[1].boundary_points],
+                kept_points: [l.sides[0].kept.len(), l.sides[1].kept.len()],
+                contacts: o.contacts,
+                points_in_path: o.points_in_path,
+            }
+        })
+        .collect();
+    // c_z is normalised over the valid handles (over all with features when none is valid).
+    let depths = |valid_only: bool| -> Vec<f64> {
+        out.iter()
+            .filter(|c| c.features.is_some() && (!valid_only || c.is_valid()))
+            .map(|c| c.center[2])
+            .collect()
+    };
+    let zs = if depths(true).is_empty() {
+        depths(false)
+    } else {
+        depths(true)
+    };
+    let range = zs
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &z| (lo.min(z), hi.max(z)));
+    for c in &mut out {
+        if let Some(f) = &mut c.features {
+            f.c_z_norm = cost::normalise_depth(f.c_z, range);
+            c.cost = Some(cost::cost(f, cfg));
+        }
+    }
+    // Valid handles by ascending cost (undefined cost last, then by id).
+    let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_valid()).collect();
+    order.sort_by(|&a, &b| {
+        let key = |i: usize| out[i].cost.unwrap_or(f64::INFINITY);
+        key(a).total_cmp(&key(b)).then(a.cmp(&b))
+    });
+    for (r, &i) in order.iter().enumerate() {
+        out[i].rank = Some(r + 1);
+    }
+    out.sort_by_key(|c| (c.rank.unwrap_or(usize::MAX), c.id));
+    out
+}
