@@ -67,14 +67,16 @@ pub fn boundary_lines(
             continue; // the image border is no object edge
         }
         let q = h.frame.local(cloud.points[i].cast::<f64>());
-        // Interior boundary (holes) near c belongs to neither side.
-        if q.y.abs() > half_len || q.x.abs() < h.width / 4.0 {
+        // Sides are taken about the segment's own middle; interior boundary
+        // (holes) near it belongs to neither.
+        let alpha = q.x - h.segment_middle;
+        if q.y.abs() > half_len || alpha.abs() < h.segment_width / 4.0 {
             continue;
         }
-        let side = usize::from(q.x < 0.0);
+        let side = usize::from(alpha < 0.0);
         let slot = &mut outermost[side][((q.y + half_len) / bin) as usize];
-        if slot.is_none_or(|(best, _)| q.x.abs() > best) {
-            *slot = Some((q.x.abs(), i));
+        if slot.is_none_or(|(best, _)| alpha.abs() > best) {
+            *slot = Some((alpha.abs(), i));
         }
     }
     let mut sides: [Side; 2] = Default::default();
@@ -85,7 +87,8 @@ pub fn boundary_lines(
             // (level): L_i = 1 when a colour edge or a depth edge is at e_s; (rs) keeps those.
             if edges.near_color[i] || edges.near_depth[i] {
                 sides[side].kept.push([(i % w) as f64, (i / w) as f64]);
-                alphas[side].push(if side == 0 { alpha } else { -alpha });
+                let from_middle = if side == 0 { alpha } else { -alpha };
+                alphas[side].push(from_middle + h.segment_middle);
             }
         }
     }

@@ -3,7 +3,7 @@
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
 use super::config::DetectorConfig;
-use crate::geometry::eigen::{symmetric3_eigenvalues, symmetric3_eigenvector};
+use crate::geometry::eigen::{symmetric3_eigenvector, symmetric3_smallest_eigenvalue};
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::{Matrix3, Vector3};
 
@@ -101,16 +101,16 @@ fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>,
         m[8] / n - mean.y * mean.z,
         m[9] / n - mean.z * mean.z,
     );
-    let l = symmetric3_eigenvalues(&cov);
-    let trace = l[0] + l[1] + l[2];
+    let trace = cov.trace();
     if trace <= 0.0 || !trace.is_finite() {
         return None;
     }
-    let mut normal = symmetric3_eigenvector(&cov, l[2])?;
+    let smallest = symmetric3_smallest_eigenvalue(&cov);
+    let mut normal = symmetric3_eigenvector(&cov, smallest)?;
     if normal.dot(&at.cast::<f64>()) > 0.0 {
         normal = -normal;
     }
-    Some((normal.cast::<f32>(), (l[2].max(0.0) / trace) as f32))
+    Some((normal.cast::<f32>(), (smallest.max(0.0) / trace) as f32))
 }
 
 /// Builds the cloud and its normals. Windows wholly on one surface use the
@@ -131,35 +131,42 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
         })
         .collect();
     let ratio = config.discontinuity_ratio;
-    // broken[i]: i has no reading, or a jump to its right or lower neighbour.
-    let broken: Vec<f32> = (0..w * h)
-        .map(|i| {
-            let z = points[i].z;
-            let jump = |j: usize| points[j].z.is_finite() && !same_surface(z, points[j].z, ratio);
-            let bad =
-                !z.is_finite() || (i % w + 1 < w && jump(i + 1)) || (i / w + 1 < h && jump(i + w));
-            if bad { 1.0 } else { 0.0 }
-        })
-        .collect();
-    let broken_sum = summed_area(&broken, w, h);
+    // The depth range around each pixel (holes ignored) tells whether its
+    // whole neighbourhood lies on its surface.
+    let r_max = config.normal_max_radius_px.max(2);
+    let depths: Vec<f32> = points.iter().map(|p| p.z).collect();
+    let near = window_extreme(&depths, w, h, r_max, f32::min, f32::INFINITY);
+    let far = window_extreme(&depths, w, h, r_max, f32::max, f32::NEG_INFINITY);
     let moments = Moments::new(&points, w, h);
-    let r = config.normal_radius_px;
+    // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
+    let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
+    let radius_at =
+        |z: f32| ((config.normal_radius * k.fx / z as f64).round() as usize).clamp(r_min, r_max);
     let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
     let mut curvature = vec![f32::NAN; w * h];
     for v in 0..h {
-        let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
         for u in 0..w {
             let i = v * w + u;
             let p = points[i];
             if !p.z.is_finite() {
                 continue;
             }
+            let r = radius_at(p.z);
+            let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
             let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
-            let clean = window_sum(&broken_sum, w, u0, v0, u1, v1) == 0.0;
+            let clean = same_surface(p.z, near[i], ratio) && same_surface(p.z, far[i], ratio);
             let m = if clean {
                 moments.window(u0, v0, u1, v1)
             } else {
-                explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
+                // Near a discontinuity: a small explicit window, on this surface only.
+                let r = r.min(EDGE_RADIUS_PX);
+                let win = (
+                    u.saturating_sub(r),
+                    v.saturating_sub(r),
+                    (u + r + 1).min(w),
+                    (v + r + 1).min(h),
+                );
+                explicit_moments(&points, w, win, p.z, ratio)
             };
             if let Some((n, c)) = normal_from_moments(&m, p) {
                 normals[i] = n;
@@ -200,19 +207,52 @@ fn explicit_moments(
     m
 }
 
-fn summed_area(values: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let mut s = vec![0.0f32; (w + 1) * (h + 1)];
-    for v in 0..h {
-        let mut row = 0.0;
-        for u in 0..w {
-            row += values[v * w + u];
-            s[(v + 1) * (w + 1) + u + 1] = s[v * (w + 1) + u + 1] + row;
-        }
-    }
-    s
-}
+/// Pixel half-size of the explicit neighbourhood used next to a depth discontinuity.
+const EDGE_RADIUS_PX: usize = 3;
 
-fn window_sum(s: &[f32], w: usize, u0: usize, v0: usize, u1: usize, v1: usize) -> f32 {
-    let st = w + 1;
-    s[v1 * st + u1] - s[v0 * st + u1] - s[v1 * st + u0] + s[v0 * st + u0]
+/// Min or max over the (2r+1)^2 window of every pixel, ignoring NaN
+/// (van Herk / Gil-Werman: three comparisons a pixel and pass, whatever r).
+fn window_extreme(
+    values: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    pick: fn(f32, f32) -> f32,
+    neutral: f32,
+) -> Vec<f32> {
+    let clean: Vec<f32> = values
+        .iter()
+        .map(|&v| if v.is_finite() { v } else { neutral })
+        .collect();
+    let pass =
+        |input: &[f32], len: usize, stride: usize, lines: usize, line_step: usize| -> Vec<f32> {
+            let k = 2 * r + 1;
+            let mut out = vec![neutral; input.len()];
+            let (mut fwd, mut bwd) = (vec![neutral; len], vec![neutral; len]);
+            for line in 0..lines {
+                let at = |i: usize| input[line * line_step + i * stride];
+                for i in 0..len {
+                    fwd[i] = if i % k == 0 {
+                        at(i)
+                    } else {
+                        pick(fwd[i - 1], at(i))
+                    };
+                }
+                for i in (0..len).rev() {
+                    bwd[i] = if i % k == k - 1 || i == len - 1 {
+                        at(i)
+                    } else {
+                        pick(bwd[i + 1], at(i))
+                    };
+                }
+                for i in 0..len {
+                    let lo = i.saturating_sub(r);
+                    let hi = (i + r).min(len - 1);
+                    out[line * line_step + i * stride] = pick(bwd[lo], fwd[hi]);
+                }
+            }
+            out
+        };
+    let rows = pass(&clean, w, 1, h, w);
+    pass(&rows, h, w, w, 1)
 }

@@ -34,8 +34,11 @@ pub struct DetectorConfig {
     pub stages: Stages,
 
     // --- stage 0: cloud, normals, curvature
-    /// Half-size of the pixel window for normals and curvature: (2r+1)^2 pixels. (default: 3)
-    pub normal_radius_px: usize,
+    /// Half-size of the neighbourhood for normals and curvature, on the surface (m);
+    /// in pixels r = normal_radius fx / z, at least 2. (default: 0.01)
+    pub normal_radius: f64,
+    /// Largest pixel half-size of that neighbourhood. (default: 8)
+    pub normal_max_radius_px: usize,
     /// Neighbours whose depths differ by more than this fraction of the depth are
     /// on another surface: never mixed into a normal, never grown into. (default: 0.02)
     pub discontinuity_ratio: f32,
@@ -47,6 +50,9 @@ pub struct DetectorConfig {
     pub curvature_threshold: f32,
     /// Segments with fewer points are dropped. (default: 60)
     pub min_segment_points: usize,
+    /// Planar segments take back the unsegmented pixels beside them within this
+    /// distance of their plane: the crease band where normals blur (m). (default: 0.003)
+    pub plane_tolerance: f64,
 
     // --- stage 2: gap hypotheses (criterion 1)
     /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
@@ -70,7 +76,7 @@ pub struct DetectorConfig {
     pub curvature_edge_threshold: f32,
     /// A segment boundary point is kept (E_v) when a colour or depth edge lies within this (px). (default: 2)
     pub edge_radius_px: usize,
-    /// Half-length of the boundary strip along f, as a multiple of the finger width w. (default: 0.5: the finger pad)
+    /// Half-length of the boundary strip along f, as a multiple of the finger width w. (default: 1.0)
     pub boundary_half_length: f64,
     /// Fewest kept boundary points on a side to fit its line. (default: 6)
     pub min_line_points: usize,
@@ -96,11 +102,13 @@ impl Default for DetectorConfig {
     fn default() -> Self {
         DetectorConfig {
             stages: Stages::default(),
-            normal_radius_px: 3,
+            normal_radius: 0.01,
+            normal_max_radius_px: 8,
             discontinuity_ratio: 0.02,
             smoothness_deg: 4.0,
             curvature_threshold: 0.03,
             min_segment_points: 60,
+            plane_tolerance: 0.003,
             centres_per_axis: 3,
             gap_margin: 0.004,
             gap_noise_points: 4,
@@ -111,7 +119,7 @@ impl Default for DetectorConfig {
             depth_edge_ratio: 0.02,
             curvature_edge_threshold: 0.06,
             edge_radius_px: 2,
-            boundary_half_length: 0.5,
+            boundary_half_length: 1.0,
             min_line_points: 6,
             parallel_max_deg: 10.0,
             approach_stroke: 0.10,
@@ -151,6 +159,7 @@ impl DetectorConfig {
         }
         let non_negative = [
             ("gap_margin", self.gap_margin),
+            ("plane_tolerance", self.plane_tolerance),
             ("min_grasp_depth", self.min_grasp_depth),
             ("approach_stroke", self.approach_stroke),
             ("w1", self.w1),
@@ -166,8 +175,12 @@ impl DetectorConfig {
         if self.canny_high < self.canny_low {
             return Err("canny_high must be >= canny_low".into());
         }
-        if self.normal_radius_px == 0 || self.normal_radius_px > 15 {
-            return Err("normal_radius_px must be within 1..=15".into());
+        if !(self.normal_radius.is_finite() && self.normal_radius > 0.0)
+            || !(2..=20).contains(&self.normal_max_radius_px)
+        {
+            return Err(
+                "normal_radius must be positive and normal_max_radius_px within 2..=20".into(),
+            );
         }
         if self.centres_per_axis == 0 || self.min_line_points < 2 {
             return Err("centres_per_axis must be >= 1 and min_line_points >= 2".into());

@@ -21,6 +21,10 @@ pub struct GapHypothesis {
     /// The span along a the fingers must straddle at c (m): from the free gap
     /// on one side to the free gap on the other.
     pub width: f64,
+    /// The segment's own width along a at c (m), and where its middle lies
+    /// along a (m from c): the boundary lines are sought around it.
+    pub segment_width: f64,
+    pub segment_middle: f64,
     /// The top of the handle region along n (m, relative to c).
     pub top: f64,
     /// How far the fingers can reach below the top before meeting a point (m), at most l.
@@ -183,6 +187,8 @@ pub fn examine_gap(
             segment,
             frame,
             width,
+            segment_width: width,
+            segment_middle: 0.0,
             top,
             grasp_depth: 0.0,
             fits_opening: false,
@@ -218,13 +224,15 @@ pub fn examine_gap(
             grasp_depth = grasp_depth.min(top - z);
         }
     }
-    let fits_opening = span <= hand.max_opening;
+    let fits_opening = span + 2.0 * config.gap_margin <= hand.max_opening;
     let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
         && grasp_depth >= config.min_grasp_depth;
     GapHypothesis {
         segment,
         frame,
         width: span,
+        segment_width: width,
+        segment_middle: -(plus - minus) / 2.0,
         top,
         grasp_depth,
         fits_opening,

@@ -117,12 +117,80 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
             segments.push(members.clone());
         }
     }
+    snap_to_planes(cloud, &mut labels, &mut segments, config);
     let segments = segments
         .into_iter()
         .enumerate()
         .map(|(id, pixels)| describe(cloud, &labels, id as u32, pixels))
         .collect();
     Segmentation { labels, segments }
+}
+
+/// Normals near a crease mix both faces, so growing stops a few pixels short
+/// of a box's edge. Planar segments take back the unsegmented pixels next to
+/// them that lie on their plane (within `plane_tolerance`) and on their
+/// surface, up to `normal_max_radius_px` steps: the band the normals blurred.
+fn snap_to_planes(
+    cloud: &Cloud,
+    labels: &mut [u32],
+    segments: &mut [Vec<u32>],
+    config: &DetectorConfig,
+) {
+    let (w, h) = (cloud.width, cloud.height);
+    let tol = config.plane_tolerance as f32;
+    for (id, pixels) in segments.iter_mut().enumerate() {
+        let id = id as u32;
+        let n = pixels.len() as f32;
+        let centroid = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
+            acc + cloud.points[i as usize]
+        }) / n;
+        let normal = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
+            acc + cloud.normals[i as usize]
+        });
+        let Some(normal) = normal.try_normalize(1e-9) else {
+            continue;
+        };
+        let off_plane = |i: usize| (cloud.points[i] - centroid).dot(&normal).abs();
+        let rms = (pixels
+            .iter()
+            .map(|&i| off_plane(i as usize).powi(2))
+            .sum::<f32>()
+            / n)
+            .sqrt();
+        if rms > tol / 2.0 {
+            continue; // a curved segment: its edge is not a crease of a plane
+        }
+        let mut frontier: Vec<usize> = pixels.iter().map(|&i| i as usize).collect();
+        for _ in 0..config.normal_max_radius_px {
+            let mut next = Vec::new();
+            for &cur in &frontier {
+                let (cu, cv) = (cur % w, cur / w);
+                let zc = cloud.points[cur].z;
+                let neighbours = [
+                    (cu > 0).then(|| cur - 1),
+                    (cu + 1 < w).then(|| cur + 1),
+                    (cv > 0).then(|| cur - w),
+                    (cv + 1 < h).then(|| cur + w),
+                ];
+                for nb in neighbours.into_iter().flatten() {
+                    let z = cloud.points[nb].z;
+                    if labels[nb] == UNSEGMENTED
+                        && z.is_finite()
+                        && same_surface(zc, z, config.discontinuity_ratio)
+                        && off_plane(nb) <= tol
+                    {
+                        labels[nb] = id;
+                        pixels.push(nb as u32);
+                        next.push(nb);
+                    }
+                }
+            }
+            if next.is_empty() {
+                break;
+            }
+            frontier = next;
+        }
+    }
 }
 
 /// Centroid, mean normal, in-plane PCA and extents of one segment.

@@ -22,6 +22,34 @@ pub fn symmetric3_eigenvalues(a: &Matrix3<f64>) -> [f64; 3] {
     [l1, 3.0 * q - l1 - l3, l3]
 }
 
+/// Smallest eigenvalue of a symmetric positive semi-definite 3x3 matrix, by
+/// Newton's method on its characteristic polynomial from 0: the polynomial
+/// is convex left of trace/3, so the iterates rise monotonically to the root.
+/// Few iterations suffice when it is well separated (a surface patch's normal).
+pub fn symmetric3_smallest_eigenvalue(a: &Matrix3<f64>) -> f64 {
+    let tr = a.trace();
+    let c2 = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)] + a[(0, 0)] * a[(2, 2)]
+        - a[(0, 2)] * a[(2, 0)]
+        + a[(1, 1)] * a[(2, 2)]
+        - a[(1, 2)] * a[(2, 1)];
+    let det = a.determinant();
+    // det(A - x I) = -x^3 + tr x^2 - c2 x + det
+    let mut x = 0.0f64;
+    for _ in 0..4 {
+        let p = ((-x + tr) * x - c2) * x + det;
+        let dp = (-3.0 * x + 2.0 * tr) * x - c2;
+        if dp >= 0.0 {
+            break; // no root left of the inflection: a degenerate scatter
+        }
+        let next = x - p / dp;
+        if !(next.is_finite()) || next <= x {
+            break;
+        }
+        x = next;
+    }
+    x
+}
+
 /// Unit eigenvector of a symmetric 3x3 matrix for eigenvalue `lambda`: the
 /// largest cross product of two rows of (A - lambda I). None when degenerate.
 pub fn symmetric3_eigenvector(a: &Matrix3<f64>, lambda: f64) -> Option<Vector3<f64>> {
@@ -70,6 +98,8 @@ mod tests {
         }
         let v = symmetric3_eigenvector(&m, ours[2]).unwrap();
         assert!((m * v - v * ours[2]).norm() < 1e-9);
+        // A surface-like scatter: the smallest eigenvalue well below the others.
+        assert!((symmetric3_smallest_eigenvalue(&m) - ours[2]).abs() < 1e-9 * ours[0]);
     }
 
     #[test]
