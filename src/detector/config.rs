@@ -96,6 +96,12 @@ pub struct DetectorConfig {
     pub w2: f64,
     /// w3: weight of c_z, the handle's depth normalised over the frame. (default: 1/3)
     pub w3: f64,
+    /// c_z is normalised over max(z_max - z_min, this) (m), so handles at one
+    /// depth are not ranked by millimetres of noise. (default: 0.05)
+    pub c_z_min_range: f64,
+    /// Costs this close are equally good by the paper's measure; among them the
+    /// handle nearer its segment's centroid (the object's middle) ranks first. (default: 0.005)
+    pub cost_resolution: f64,
 }
 
 impl Default for DetectorConfig {
@@ -127,6 +133,8 @@ impl Default for DetectorConfig {
             w1: 1.0 / 3.0,
             w2: 1.0 / 3.0,
             w3: 1.0 / 3.0,
+            c_z_min_range: 0.05,
+            cost_resolution: 0.005,
         }
     }
 }
@@ -165,12 +173,16 @@ impl DetectorConfig {
             ("w1", self.w1),
             ("w2", self.w2),
             ("w3", self.w3),
+            ("c_z_min_range", self.c_z_min_range),
             ("canny_low", self.canny_low as f64),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be >= 0, got {v}"));
             }
+        }
+        if !(self.cost_resolution.is_finite() && self.cost_resolution > 0.0) {
+            return Err(format!("cost_resolution must be positive, got {}", self.cost_resolution));
         }
         if self.canny_high < self.canny_low {
             return Err("canny_high must be >= canny_low".into());

@@ -51,15 +51,13 @@ pub fn cost(f: &Features, config: &DetectorConfig) -> f64 {
     config.w1 * f.a_b + config.w2 * f.a_axis + config.w3 * f.c_z_norm
 }
 
-/// Min-max normalisation of c_z: (c_z - z_min) / (z_max - z_min), clamped to
-/// [0, 1]; 0 for every handle when all are at one depth.
-pub fn normalise_depth(c_z: f64, range: (f64, f64)) -> f64 {
+/// Min-max normalisation of c_z: (c_z - z_min) / max(z_max - z_min, min_range),
+/// clamped to [0, 1]. The floor keeps millimetre differences between handles
+/// at one depth from being stretched over the whole [0, 1].
+pub fn normalise_depth(c_z: f64, range: (f64, f64), min_range: f64) -> f64 {
     let (lo, hi) = range;
-    if hi - lo <= 1e-12 {
-        0.0
-    } else {
-        ((c_z - lo) / (hi - lo)).clamp(0.0, 1.0)
-    }
+    let span = (hi - lo).max(min_range);
+    if span <= 1e-12 { 0.0 } else { ((c_z - lo) / span).clamp(0.0, 1.0) }
 }
 
 #[cfg(test)]
@@ -96,8 +94,9 @@ mod tests {
             w3: 0.2,
             ..Default::default()
         };
-        let c_z_norm = normalise_depth(0.7, (0.6, 1.0));
+        let c_z_norm = normalise_depth(0.7, (0.6, 1.0), 0.0);
         assert!((c_z_norm - 0.25).abs() < 1e-12);
+        assert!((normalise_depth(0.601, (0.6, 0.602), 0.05) - 0.02).abs() < 1e-12);
         let f = Features {
             a_b,
             a_axis,
@@ -105,6 +104,6 @@ mod tests {
             c_z_norm,
         };
         assert!((cost(&f, &config) - (0.5 * a_b + 0.3 * a_axis + 0.2 * 0.25)).abs() < 1e-12);
-        assert_eq!(normalise_depth(0.8, (0.8, 0.8)), 0.0);
+        assert_eq!(normalise_depth(0.8, (0.8, 0.8), 0.0), 0.0);
     }
 }

@@ -59,6 +59,8 @@ pub struct Candidate {
     pub width: f64,
     /// How far the fingers reach below the handle's top (m).
     pub grasp_depth: f64,
+    /// Distance of c from its segment's centroid, in the surface (m).
+    pub centre_offset: f64,
     /// l+ and l- (px), when both were fitted.
     pub lines: Option<[Line2; 2]>,
     /// |E_s| and |E_v| on the + and - sides.
@@ -175,7 +177,7 @@ impl Detector {
         timings.occlusion_ms = ms_since(t);
 
         let t = Instant::now();
-        let candidates = rank(&cloud, &hypotheses, &lines, &occlusions, cfg);
+        let candidates = rank(&cloud, &segmentation.segments, &hypotheses, &lines, &occlusions, cfg);
         timings.cost_ms = ms_since(t);
         timings.total_ms = ms_since(start);
 
@@ -195,6 +197,7 @@ impl Detector {
 /// Assembles the candidates, computes the features and cost, and ranks the valid ones.
 fn rank(
     cloud: &cloud::Cloud,
+    segments: &[segments::Segment],
     hypotheses: &[gap::GapHypothesis],
     lines: &[boundary::BoundaryLines],
     occlusions: &[occlusion::Occlusion],
@@ -256,6 +259,10 @@ fn rank(
                 pixel: [k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy],
                 width: h.width,
                 grasp_depth: h.grasp_depth,
+                centre_offset: {
+                    let d = c - segments[h.segment as usize].centroid;
+                    (d - f.normal * d.dot(&f.normal)).norm()
+                },
                 lines: l.lines().map(|(p, m)| [p, m]),
                 boundary_points: [l.sides[0].boundary_points, l.sides[1].boundary_points],
                 kept_points: [l.sides[0].kept.len(), l.sides[1].kept.len()],
@@ -281,15 +288,18 @@ fn rank(
         .fold((f64::MAX, f64::MIN), |(lo, hi), &z| (lo.min(z), hi.max(z)));
     for c in &mut out {
         if let Some(f) = &mut c.features {
-            f.c_z_norm = cost::normalise_depth(f.c_z, range);
+            f.c_z_norm = cost::normalise_depth(f.c_z, range, cfg.c_z_min_range);
             c.cost = Some(cost::cost(f, cfg));
         }
     }
-    // Valid handles by ascending cost (undefined cost last, then by id).
+    // Valid handles by ascending cost at `cost_resolution` (undefined cost
+    // last), then nearest the segment's middle, then by id.
     let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_valid()).collect();
+    let bucket = |i: usize| out[i].cost.map_or(i64::MAX, |c| (c / cfg.cost_resolution).floor() as i64);
     order.sort_by(|&a, &b| {
-        let key = |i: usize| out[i].cost.unwrap_or(f64::INFINITY);
-        key(a).total_cmp(&key(b)).then(a.cmp(&b))
+        (bucket(a).cmp(&bucket(b)))
+            .then(out[a].centre_offset.total_cmp(&out[b].centre_offset))
+            .then(a.cmp(&b))
     });
     for (r, &i) in order.iter().enumerate() {
         out[i].rank = Some(r + 1);

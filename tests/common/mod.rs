@@ -100,3 +100,34 @@ impl TestCamera {
         (self.f * p.x / p.z + self.cx, self.f * p.y / p.z + self.cy)
     }
 }
+
+/// Kinect-like intrinsics at 640x480: fovy giving fx = fy = 525 px.
+pub const KINECT_FOVY_DEG: f64 = 49.134_343;
+
+/// A 640x480 camera `distance` from `target`, tilted `tilt_deg` from vertical
+/// towards -y, looking at the target.
+pub fn camera_looking_down(target: [f64; 3], distance: f64, tilt_deg: f64) -> TestCamera {
+    let (s, c) = tilt_deg.to_radians().sin_cos();
+    let pos = [target[0], target[1] - distance * s, target[2] + distance * c];
+    TestCamera::new(pos, [1.0, 0.0, 0.0], [0.0, c, s], KINECT_FOVY_DEG, 640, 480)
+}
+
+/// Renders `bodies` on the ground plane with `cam` and runs the default detector.
+pub fn detect_scene(
+    bodies: &str,
+    cam: &TestCamera,
+) -> (CameraView, edgegrasp::detector::Detector, edgegrasp::detector::Detection) {
+    let view = render_xml(&world(640, 480, bodies, &cam.xml("cam")), "cam");
+    let detector = edgegrasp::detector::Detector::new(
+        edgegrasp::detector::DetectorConfig::default(),
+        edgegrasp::gripper::GripperModel::franka_hand(),
+    );
+    let detection = detector.detect(&view.frame);
+    (view, detector, detection)
+}
+
+/// Distance of pixel `p` from the infinite image line through `a` and `b`.
+pub fn distance_to_line(p: [f64; 2], a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    ((p[0] - a.0) * dy - (p[1] - a.1) * dx).abs() / dx.hypot(dy)
+}
