@@ -19,37 +19,61 @@ fn top_handle_grips_the_box_across_its_short_side() {
     );
     // Straight down from 0.6 m, the box off the image centre: the top face is
     // parallel to the image, so c_z cannot tell its centres apart.
-    let cam = common::camera_looking_down([CENTER[0] + 0.06, CENTER[1] - 0.04, CENTER[2]], 0.6, 0.0);
+    let cam =
+        common::camera_looking_down([CENTER[0] + 0.06, CENTER[1] - 0.04, CENTER[2]], 0.6, 0.0);
     let (view, _, detection) = common::detect_scene(&body, &cam);
-    let top = detection.handles().next().expect("at least one valid handle");
+    let top = detection
+        .handles()
+        .next()
+        .expect("at least one valid handle");
     let pose = view.frame.world_from_camera.unwrap();
     let yaw = Rotation3::from_axis_angle(&Vector3::z_axis(), YAW_DEG.to_radians());
 
     let closing = pose.rotation * Vector3::from(top.closing);
     let short_side = yaw * Vector3::y();
     let angle = closing.dot(&short_side).abs().min(1.0).acos().to_degrees();
-    assert!(angle < 5.0, "closing axis {angle:.1} deg off the short side");
+    assert!(
+        angle < 5.0,
+        "closing axis {angle:.1} deg off the short side"
+    );
 
     let centre = pose * nalgebra::Point3::from(Vector3::from(top.center));
     let face = Vector3::new(CENTER[0], CENTER[1], 2.0 * HALF[2]);
     let off = (centre.coords - face).norm();
-    assert!(off < 0.01, "centre {:.1} mm from the top face's centre", off * 1e3);
+    assert!(
+        off < 0.01,
+        "centre {:.1} mm from the top face's centre",
+        off * 1e3
+    );
 
     let [plus, minus] = top.lines.expect("both boundary lines");
     let edge = |sign: f64| {
-        let a = yaw * Vector3::new(-HALF[0], sign * HALF[1], 2.0 * HALF[2]) + Vector3::new(CENTER[0], CENTER[1], 0.0);
-        let b = yaw * Vector3::new(HALF[0], sign * HALF[1], 2.0 * HALF[2]) + Vector3::new(CENTER[0], CENTER[1], 0.0);
+        let a = yaw * Vector3::new(-HALF[0], sign * HALF[1], 2.0 * HALF[2])
+            + Vector3::new(CENTER[0], CENTER[1], 0.0);
+        let b = yaw * Vector3::new(HALF[0], sign * HALF[1], 2.0 * HALF[2])
+            + Vector3::new(CENTER[0], CENTER[1], 0.0);
         (cam.project(a), cam.project(b))
     };
     let edges = [edge(1.0), edge(-1.0)];
     let on_edge = |line: &edgegrasp::geometry::line::Line2| -> Option<usize> {
         (0..2).find(|&e| {
-            [line.start, line.end].iter().all(|&p| common::distance_to_line(p, edges[e].0, edges[e].1) <= 2.0)
+            [line.start, line.end]
+                .iter()
+                .all(|&p| common::distance_to_line(p, edges[e].0, edges[e].1) <= 2.0)
         })
     };
     let (ep, em) = (on_edge(&plus), on_edge(&minus));
-    assert!(ep.is_some() && em.is_some() && ep != em, "lines {plus:?} / {minus:?} are not on the two long edges {edges:?}");
-    let parallel = plus.direction().dot(&minus.direction()).abs().min(1.0).acos().to_degrees();
+    assert!(
+        ep.is_some() && em.is_some() && ep != em,
+        "lines {plus:?} / {minus:?} are not on the two long edges {edges:?}"
+    );
+    let parallel = plus
+        .direction()
+        .dot(&minus.direction())
+        .abs()
+        .min(1.0)
+        .acos()
+        .to_degrees();
     assert!(parallel < 3.0, "boundary lines {parallel:.1} deg apart");
     assert!(top.features.unwrap().a_b < 1e-2);
 }

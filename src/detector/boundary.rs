@@ -5,7 +5,7 @@
 //! one line l+ / l- is fitted per side, and the handle is rejected when the
 //! lines are not parallel within theta_r or a side has too few points.
 
-use super::cloud::Cloud;
+use super::cloud::{Cloud, same_surface};
 use super::config::DetectorConfig;
 use super::edges::Edges;
 use super::gap::GapHypothesis;
@@ -13,12 +13,38 @@ use super::segments::Segment;
 use crate::geometry::line::{Line2, fit_line};
 use crate::gripper::GripperModel;
 
+/// The edge point that corresponds to boundary point `i`: the first colour or
+/// depth edge met looking from `i` within `edge_radius_px` either way along
+/// the closing axis, or up to `edge_search_px` outwards (a curved surface's
+/// segment ends before its silhouette).
+fn corresponding_edge(
+    edges: &Edges,
+    w: usize,
+    h: usize,
+    i: usize,
+    outward: nalgebra::Vector2<f64>,
+    config: &DetectorConfig,
+) -> Option<usize> {
+    let (u, v) = ((i % w) as f64, (i / w) as f64);
+    let at = |k: f64| {
+        let (x, y) = ((u + outward.x * k).round(), (v + outward.y * k).round());
+        (x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h)
+            .then(|| y as usize * w + x as usize)
+    };
+    let is_edge = |j: usize| edges.color[j] || edges.depth[j] != 0;
+    let near = config.edge_radius_px as i64;
+    let steps = (0..=near)
+        .flat_map(|k| [k, -k])
+        .chain(near + 1..=config.edge_search_px as i64);
+    steps.filter_map(|k| at(k as f64)).find(|&j| is_edge(j))
+}
+
 /// The boundary evidence on one side of the handle.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Side {
     /// |E_s|: segment boundary points in the side's strip.
     pub boundary_points: usize,
-    /// E_v: those with a colour or depth edge nearby, as pixels (u, v).
+    /// E_v: the colour or depth edge points that correspond to them, as pixels (u, v).
     pub kept: Vec<[f64; 2]>,
     /// Their median position along a (m, from c): where this finger touches.
     pub contact: Option<f64>,
@@ -81,15 +107,26 @@ pub fn boundary_lines(
     }
     let mut sides: [Side; 2] = Default::default();
     let mut alphas: [Vec<f64>; 2] = Default::default();
+    let outward_img = h.frame.closing_in_image(&cloud.intrinsics);
     for side in 0..2 {
-        for &(alpha, i) in outermost[side].iter().flatten() {
+        let sign = if side == 0 { 1.0 } else { -1.0 };
+        for &(_, i) in outermost[side].iter().flatten() {
             sides[side].boundary_points += 1;
-            // (level): L_i = 1 when a colour edge or a depth edge is at e_s; (rs) keeps those.
-            if edges.near_color[i] || edges.near_depth[i] {
-                sides[side].kept.push([(i % w) as f64, (i / w) as f64]);
-                let from_middle = if side == 0 { alpha } else { -alpha };
-                alphas[side].push(from_middle + h.segment_middle);
-            }
+            // (level): L_i = 1 when a colour or depth edge corresponds to e_s;
+            // (rs): E_v keeps that edge point.
+            let Some(e) = corresponding_edge(edges, w, hgt, i, outward_img * sign, config) else {
+                continue;
+            };
+            sides[side].kept.push([(e % w) as f64, (e / w) as f64]);
+            // The finger touches the object's outermost point: the edge point
+            // when it lies on the object's surface, else e_s.
+            let (zs, ze) = (cloud.points[i].z, cloud.points[e].z);
+            let at = if ze.is_finite() && same_surface(zs, ze, config.depth_edge_ratio) {
+                e
+            } else {
+                i
+            };
+            alphas[side].push(h.frame.local(cloud.points[at].cast::<f64>()).x);
         }
     }
     for (side, mut a) in sides.iter_mut().zip(alphas) {

@@ -74,8 +74,11 @@ pub struct DetectorConfig {
     pub depth_edge_ratio: f32,
     /// Depth edges: curvature above this marks a high-curvature (crease) edge. (default: 0.06)
     pub curvature_edge_threshold: f32,
-    /// A segment boundary point is kept (E_v) when a colour or depth edge lies within this (px). (default: 2)
+    /// A segment boundary point is kept (E_v) when a colour or depth edge lies
+    /// within this along the closing axis, either way (px). (default: 2)
     pub edge_radius_px: usize,
+    /// ... or this far outwards: a curved surface's segment ends before its silhouette (px). (default: 8)
+    pub edge_search_px: usize,
     /// Half-length of the boundary strip along f, as a multiple of the finger width w. (default: 1.0)
     pub boundary_half_length: f64,
     /// Fewest kept boundary points on a side to fit its line. (default: 6)
@@ -125,6 +128,7 @@ impl Default for DetectorConfig {
             depth_edge_ratio: 0.02,
             curvature_edge_threshold: 0.06,
             edge_radius_px: 2,
+            edge_search_px: 8,
             boundary_half_length: 1.0,
             min_line_points: 6,
             parallel_max_deg: 10.0,
@@ -182,7 +186,10 @@ impl DetectorConfig {
             }
         }
         if !(self.cost_resolution.is_finite() && self.cost_resolution > 0.0) {
-            return Err(format!("cost_resolution must be positive, got {}", self.cost_resolution));
+            return Err(format!(
+                "cost_resolution must be positive, got {}",
+                self.cost_resolution
+            ));
         }
         if self.canny_high < self.canny_low {
             return Err("canny_high must be >= canny_low".into());

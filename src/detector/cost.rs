@@ -5,9 +5,7 @@
 //! (0 = nearest the camera). Handles are ranked by ascending cost.
 
 use super::config::DetectorConfig;
-use super::handle::HandleFrame;
 use crate::geometry::line::Line2;
-use crate::sensor::Intrinsics;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
@@ -22,16 +20,6 @@ pub struct Features {
     pub c_z: f64,
     /// c_z normalised over the frame's valid handles (0 = nearest).
     pub c_z_norm: f64,
-}
-
-/// The closing axis a as a unit direction in the image at the handle centre.
-pub fn closing_in_image(k: &Intrinsics, frame: &HandleFrame) -> Vector2<f64> {
-    let project =
-        |p: nalgebra::Vector3<f64>| Vector2::new(k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
-    let step = 0.01;
-    let d =
-        project(frame.center + frame.closing * step) - project(frame.center - frame.closing * step);
-    d.try_normalize(1e-12).unwrap_or(Vector2::x())
 }
 
 /// (a_b, a_axis) of two boundary lines and the closing axis's image direction.
@@ -57,7 +45,11 @@ pub fn cost(f: &Features, config: &DetectorConfig) -> f64 {
 pub fn normalise_depth(c_z: f64, range: (f64, f64), min_range: f64) -> f64 {
     let (lo, hi) = range;
     let span = (hi - lo).max(min_range);
-    if span <= 1e-12 { 0.0 } else { ((c_z - lo) / span).clamp(0.0, 1.0) }
+    if span <= 1e-12 {
+        0.0
+    } else {
+        ((c_z - lo) / span).clamp(0.0, 1.0)
+    }
 }
 
 #[cfg(test)]

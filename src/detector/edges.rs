@@ -19,17 +19,13 @@ pub mod depth_edge {
     pub const HIGH_CURVATURE: u8 = 8;
 }
 
-/// The edge maps of a frame, and their dilations for the "edge nearby" test.
+/// The edge maps of a frame.
 #[derive(Clone, Debug)]
 pub struct Edges {
     /// E_c: Canny edges of the colour image.
     pub color: Vec<bool>,
     /// E_d: depth edge flags (see [`depth_edge`]), 0 = none.
     pub depth: Vec<u8>,
-    /// A colour edge within `edge_radius_px`.
-    pub near_color: Vec<bool>,
-    /// A depth edge within `edge_radius_px`.
-    pub near_depth: Vec<bool>,
 }
 
 pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Edges {
@@ -47,13 +43,9 @@ pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Ed
         config.canny_low,
         config.canny_high,
     );
-    let depth = depth_edges(cloud, config);
-    let r = config.edge_radius_px;
     Edges {
-        near_color: dilate(&color, w, h, r),
-        near_depth: dilate(&depth.iter().map(|&d| d != 0).collect::<Vec<_>>(), w, h, r),
         color,
-        depth,
+        depth: depth_edges(cloud, config),
     }
 }
 
@@ -190,38 +182,6 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
     out
 }
 
-/// Square dilation of a mask by `r` pixels (separable max filter).
-pub fn dilate(mask: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
-    let mut rows = vec![false; w * h];
-    let mut left = vec![usize::MAX; w];
-    for v in 0..h {
-        let row = &mask[v * w..(v + 1) * w];
-        let mut last = None;
-        for u in 0..w {
-            if row[u] {
-                last = Some(u);
-            }
-            left[u] = last.map_or(usize::MAX, |l| u - l);
-        }
-        let mut next = None;
-        for u in (0..w).rev() {
-            if row[u] {
-                next = Some(u);
-            }
-            let right = next.map_or(usize::MAX, |n| n - u);
-            rows[v * w + u] = left[u].min(right) <= r;
-        }
-    }
-    let mut out = vec![false; w * h];
-    for u in 0..w {
-        for v in 0..h {
-            let (v0, v1) = (v.saturating_sub(r), (v + r).min(h - 1));
-            out[v * w + u] = (v0..=v1).any(|y| rows[y * w + u]);
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -239,20 +199,6 @@ mod tests {
                 !cols.is_empty() && cols.iter().all(|&u| u == 19 || u == 20),
                 "row {v}: {cols:?}"
             );
-        }
-    }
-
-    #[test]
-    fn dilate_grows_by_radius() {
-        let (w, h) = (9, 7);
-        let mut m = vec![false; w * h];
-        m[3 * w + 4] = true;
-        let d = dilate(&m, w, h, 2);
-        for v in 0..h {
-            for u in 0..w {
-                let expect = (u as i32 - 4).abs() <= 2 && (v as i32 - 3).abs() <= 2;
-                assert_eq!(d[v * w + u], expect, "({u}, {v})");
-            }
         }
     }
 }

@@ -77,34 +77,16 @@ pub fn gap_hypotheses(
     config: &DetectorConfig,
 ) -> Vec<GapHypothesis> {
     let mut out = Vec::new();
-    let half_w = hand.finger_width / 2.0;
     for seg in segments {
         let axes = [
             (seg.minor, seg.major, seg.major_extent),
             (seg.major, seg.minor, seg.minor_extent),
         ];
         for (closing, along, extent) in axes {
-            // f = n x a; `along` is f up to sign, so offsets along it carry over.
-            let finger = seg.normal.cross(&closing);
-            let sign = finger.dot(&along).signum();
             for s in centre_offsets(extent, hand.finger_width, config.centres_per_axis) {
-                let s = s * sign;
-                let pts = strip(cloud, seg, &closing, &finger, s, half_w);
-                if pts.len() < config.min_line_points.max(3) {
+                let Some(h) = hypothesis_at(cloud, seg, closing, along * s, hand, config) else {
                     continue;
-                }
-                let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                    (lo.min(p.0), hi.max(p.0))
-                });
-                let top = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
-                let center = seg.centroid + finger * s + closing * ((lo + hi) / 2.0);
-                let frame = HandleFrame {
-                    center,
-                    closing,
-                    finger,
-                    normal: seg.normal,
                 };
-                let h = examine_gap(cloud, seg.id, frame, hi - lo, top, hand, config);
                 if h.pass_gap || !config.stages.gap {
                     out.push(GapHypothesis {
                         pass_gap: h.pass_gap || !config.stages.gap,
@@ -115,6 +97,46 @@ pub fn gap_hypotheses(
         }
     }
     out
+}
+
+/// The hypothesis on `seg` with closing axis `closing` (in the segment's
+/// surface) whose finger strip passes `offset` from the centroid; None when
+/// the strip holds too few of the segment's points.
+pub fn hypothesis_at(
+    cloud: &Cloud,
+    seg: &Segment,
+    closing: Vector3<f64>,
+    offset: Vector3<f64>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> Option<GapHypothesis> {
+    let closing = (closing - seg.normal * closing.dot(&seg.normal)).try_normalize(1e-9)?;
+    let finger = seg.normal.cross(&closing);
+    let s = offset.dot(&finger);
+    let pts = strip(cloud, seg, &closing, &finger, s, hand.finger_width / 2.0);
+    if pts.len() < config.min_line_points.max(3) {
+        return None;
+    }
+    let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p.0), hi.max(p.0))
+    });
+    let top = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+    let center = seg.centroid + finger * s + closing * ((lo + hi) / 2.0);
+    let frame = HandleFrame {
+        center,
+        closing,
+        finger,
+        normal: seg.normal,
+    };
+    Some(examine_gap(
+        cloud,
+        seg.id,
+        frame,
+        hi - lo,
+        top,
+        hand,
+        config,
+    ))
 }
 
 /// Where the free gap beside the object starts on one side, searching outwards

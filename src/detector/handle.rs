@@ -30,6 +30,17 @@ impl HandleFrame {
     pub fn to_camera(&self, local: Vector3<f64>) -> Vector3<f64> {
         self.center + self.closing * local.x + self.finger * local.y + self.normal * local.z
     }
+
+    /// The closing axis a as a unit direction in the image at c.
+    pub fn closing_in_image(&self, k: &crate::sensor::Intrinsics) -> nalgebra::Vector2<f64> {
+        let project = |p: Vector3<f64>| {
+            nalgebra::Vector2::new(k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy)
+        };
+        let step = 0.01;
+        let d =
+            project(self.center + self.closing * step) - project(self.center - self.closing * step);
+        d.try_normalize(1e-12).unwrap_or(nalgebra::Vector2::x())
+    }
 }
 
 /// An axis-aligned box in a handle's local coordinates: [lo, hi] along a, f, n.

@@ -103,8 +103,9 @@ pub struct Detection {
     pub segmentation: segments::Segmentation,
     pub edges: edges::Edges,
     pub cloud: cloud::Cloud,
-    /// The swept gripper boxes of each candidate, by id (for the occlusion panel).
+    /// Each candidate's stage-2 hypothesis and boundary evidence, by id.
     pub hypotheses: Vec<gap::GapHypothesis>,
+    pub boundaries: Vec<boundary::BoundaryLines>,
 }
 
 impl Detection {
@@ -177,7 +178,14 @@ impl Detector {
         timings.occlusion_ms = ms_since(t);
 
         let t = Instant::now();
-        let candidates = rank(&cloud, &segmentation.segments, &hypotheses, &lines, &occlusions, cfg);
+        let candidates = rank(
+            &cloud,
+            &segmentation.segments,
+            &hypotheses,
+            &lines,
+            &occlusions,
+            cfg,
+        );
         timings.cost_ms = ms_since(t);
         timings.total_ms = ms_since(start);
 
@@ -190,6 +198,7 @@ impl Detector {
             edges,
             cloud,
             hypotheses,
+            boundaries: lines,
         }
     }
 }
@@ -226,8 +235,7 @@ fn rank(
             };
             // Test verdicts of switched-off stages already read true.
             let features = l.lines().map(|(plus, minus)| {
-                let (a_b, a_axis) =
-                    cost::line_features(&plus, &minus, cost::closing_in_image(k, f));
+                let (a_b, a_axis) = cost::line_features(&plus, &minus, f.closing_in_image(k));
                 Features {
                     a_b,
                     a_axis,
@@ -295,7 +303,11 @@ fn rank(
     // Valid handles by ascending cost at `cost_resolution` (undefined cost
     // last), then nearest the segment's middle, then by id.
     let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_valid()).collect();
-    let bucket = |i: usize| out[i].cost.map_or(i64::MAX, |c| (c / cfg.cost_resolution).floor() as i64);
+    let bucket = |i: usize| {
+        out[i]
+            .cost
+            .map_or(i64::MAX, |c| (c / cfg.cost_resolution).floor() as i64)
+    };
     order.sort_by(|&a, &b| {
         (bucket(a).cmp(&bucket(b)))
             .then(out[a].centre_offset.total_cmp(&out[b].centre_offset))

@@ -187,11 +187,10 @@ pub fn debug_panels(
         }
     }
     let mut merged = Canvas::new(w, h, [0, 0, 0]);
-    for s in &d.segmentation.segments {
-        for &i in &s.boundary {
-            let i = i as usize;
-            if d.edges.near_color[i] || d.edges.near_depth[i] {
-                merged.blend(i, [255, 255, 255], 1.0);
+    for l in &d.boundaries {
+        for (side, color) in l.sides.iter().zip([PLUS, MINUS]) {
+            for p in &side.kept {
+                merged.put(p[0] as i64, p[1] as i64, color);
             }
         }
     }

@@ -108,7 +108,11 @@ pub const KINECT_FOVY_DEG: f64 = 49.134_343;
 /// towards -y, looking at the target.
 pub fn camera_looking_down(target: [f64; 3], distance: f64, tilt_deg: f64) -> TestCamera {
     let (s, c) = tilt_deg.to_radians().sin_cos();
-    let pos = [target[0], target[1] - distance * s, target[2] + distance * c];
+    let pos = [
+        target[0],
+        target[1] - distance * s,
+        target[2] + distance * c,
+    ];
     TestCamera::new(pos, [1.0, 0.0, 0.0], [0.0, c, s], KINECT_FOVY_DEG, 640, 480)
 }
 
@@ -116,7 +120,11 @@ pub fn camera_looking_down(target: [f64; 3], distance: f64, tilt_deg: f64) -> Te
 pub fn detect_scene(
     bodies: &str,
     cam: &TestCamera,
-) -> (CameraView, edgegrasp::detector::Detector, edgegrasp::detector::Detection) {
+) -> (
+    CameraView,
+    edgegrasp::detector::Detector,
+    edgegrasp::detector::Detection,
+) {
     let view = render_xml(&world(640, 480, bodies, &cam.xml("cam")), "cam");
     let detector = edgegrasp::detector::Detector::new(
         edgegrasp::detector::DetectorConfig::default(),
@@ -130,4 +138,41 @@ pub fn detect_scene(
 pub fn distance_to_line(p: [f64; 2], a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     ((p[0] - a.0) * dy - (p[1] - a.1) * dx).abs() / dx.hypot(dy)
+}
+
+/// The detector's stages 0, 1 and 3a on a frame, for tests that build
+/// hypotheses by hand.
+pub struct Stages {
+    pub config: edgegrasp::detector::DetectorConfig,
+    pub hand: edgegrasp::gripper::GripperModel,
+    pub cloud: edgegrasp::detector::cloud::Cloud,
+    pub segmentation: edgegrasp::detector::segments::Segmentation,
+    pub edges: edgegrasp::detector::edges::Edges,
+}
+
+pub fn stages(frame: &edgegrasp::sensor::Frame) -> Stages {
+    use edgegrasp::detector::{cloud, edges, segments};
+    let config = edgegrasp::detector::DetectorConfig::default();
+    let cloud = cloud::build_cloud(frame, &config);
+    let segmentation = segments::grow_segments(&cloud, &config);
+    let edges = edges::detect_edges(frame, &cloud, &config);
+    Stages {
+        config,
+        hand: edgegrasp::gripper::GripperModel::franka_hand(),
+        cloud,
+        segmentation,
+        edges,
+    }
+}
+
+impl Stages {
+    /// The largest segment whose centroid lies within 1 cm of `point_cam`'s depth and 2 cm of it.
+    pub fn segment_near(&self, point_cam: Vector3<f64>) -> &edgegrasp::detector::segments::Segment {
+        self.segmentation
+            .segments
+            .iter()
+            .filter(|s| (s.centroid - point_cam).norm() < 0.02)
+            .max_by_key(|s| s.pixels.len())
+            .expect("a segment at the point")
+    }
 }
