@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 /// A decoded image: width, height and row-major pixels.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Raster<T> {
     pub width: u32,
     pub height: u32,
