@@ -156,7 +156,7 @@ pub fn boundary_lines(
         )),
         Some(_) => None,
         None => {
-            let few = |s: &Side| s.line.is_none().then(|| s.kept.len());
+            let few = |s: &Side| s.line.is_none().then_some(s.kept.len());
             let (plus, minus) = (few(&sides[0]), few(&sides[1]));
             Some(format!(
                 "too few boundary points for a line (l+: {}, l-: {}; need {})",

@@ -194,8 +194,9 @@ impl DetectorConfig {
         if self.canny_high < self.canny_low {
             return Err("canny_high must be >= canny_low".into());
         }
-        if !(self.normal_radius.is_finite() && self.normal_radius > 0.0)
-            || !(2..=20).contains(&self.normal_max_radius_px)
+        if !(self.normal_radius.is_finite()
+            && self.normal_radius > 0.0
+            && (2..=20).contains(&self.normal_max_radius_px))
         {
             return Err(
                 "normal_radius must be positive and normal_max_radius_px within 2..=20".into(),

@@ -143,11 +143,11 @@ pub fn hypothesis_at(
 /// from the segment's edge: the first run of `t + gap_margin` along a where a
 /// finger could go down at least `min_grasp_depth` without meeting a point.
 /// Points passed on the way (the object's own sides, creases) are the object.
+/// `(edge, reach)`: where the segment ends along a, and how far beyond it to look.
 fn gap_start(
     cloud: &Cloud,
     frame: &HandleFrame,
-    edge: f64,
-    reach: f64,
+    (edge, reach): (f64, f64),
     sign: f64,
     top: f64,
     hand: &GripperModel,
@@ -202,7 +202,7 @@ pub fn examine_gap(
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
     let starts = [1.0, -1.0]
-        .map(|sign| gap_start(cloud, &frame, width / 2.0, reach, sign, top, hand, config));
+        .map(|sign| gap_start(cloud, &frame, (width / 2.0, reach), sign, top, hand, config));
     let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
         let blocked_points = starts.map(|s| usize::from(s.is_none()));
         return GapHypothesis {

@@ -63,9 +63,8 @@ impl Canvas {
     }
 
     pub fn blend(&mut self, i: usize, c: [u8; 3], alpha: f32) {
-        for k in 0..3 {
-            let v = &mut self.rgb[3 * i + k];
-            *v = (*v as f32 * (1.0 - alpha) + c[k] as f32 * alpha) as u8;
+        for (v, &target) in self.rgb[3 * i..3 * i + 3].iter_mut().zip(&c) {
+            *v = (*v as f32 * (1.0 - alpha) + target as f32 * alpha) as u8;
         }
     }
 

@@ -98,8 +98,12 @@ mod tests {
         }
         let v = symmetric3_eigenvector(&m, ours[2]).unwrap();
         assert!((m * v - v * ours[2]).norm() < 1e-9);
-        // A surface-like scatter: the smallest eigenvalue well below the others.
-        assert!((symmetric3_smallest_eigenvalue(&m) - ours[2]).abs() < 1e-9 * ours[0]);
+        // A surface-like scatter (positive semi-definite, one small eigenvalue).
+        let scatter = Matrix3::new(4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01);
+        let exact = symmetric3_eigenvalues(&scatter)[2];
+        assert!(exact > 0.0);
+        let newton = symmetric3_smallest_eigenvalue(&scatter);
+        assert!((newton - exact).abs() < 1e-9 * exact, "{newton} vs {exact}");
     }
 
     #[test]
