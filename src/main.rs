@@ -68,9 +68,9 @@ struct DetectArgs {
     /// Detector configuration (TOML; missing fields take their defaults).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Gripper model (TOML).
-    #[arg(long, default_value = "gripper_models/franka_hand.toml")]
-    gripper: PathBuf,
+    /// Gripper model (TOML; default: the built-in gripper_models/franka_hand.toml).
+    #[arg(long)]
+    gripper: Option<PathBuf>,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -129,7 +129,10 @@ fn detect(args: DetectArgs) -> Result<()> {
         Some(path) => DetectorConfig::from_file(path)?,
         None => DetectorConfig::default(),
     };
-    let hand = edgegrasp::gripper::GripperModel::from_file(&args.gripper)?;
+    let hand = match &args.gripper {
+        Some(path) => edgegrasp::gripper::GripperModel::from_file(path)?,
+        None => edgegrasp::gripper::GripperModel::franka_hand(),
+    };
     let frame = match (&args.pcd, &args.color, &args.depth) {
         (Some(pcd), _, _) => {
             let k = args.camera.as_deref().map(read::read_camera).transpose()?;

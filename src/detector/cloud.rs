@@ -217,7 +217,7 @@ fn window_extreme(
     w: usize,
     h: usize,
     r: usize,
-    pick: fn(f32, f32) -> f32,
+    pick: impl Fn(f32, f32) -> f32 + Copy,
     neutral: f32,
 ) -> Vec<f32> {
     let clean: Vec<f32> = values

@@ -102,11 +102,26 @@ pub fn image_bounds(
 /// Local coordinates of every cloud point inside a box.
 pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Vector3<f64>> {
     let (u0, v0, u1, v1) = image_bounds(cloud, frame, b);
+    let k = &cloud.intrinsics;
+    // Along a row the camera ray is linear in u, so the local coordinates of
+    // the point at depth z are z (A + u B) - d with A, B fixed for the row.
+    let rows = nalgebra::Matrix3::from_rows(&[
+        frame.closing.transpose(),
+        frame.finger.transpose(),
+        frame.normal.transpose(),
+    ]);
+    let d = rows * frame.center;
+    let b_step = rows * Vector3::new(1.0 / k.fx, 0.0, 0.0);
     let mut inside = Vec::new();
     for v in v0..v1 {
-        for p in &cloud.points[v * cloud.width + u0..v * cloud.width + u1] {
-            if p.z.is_finite() {
-                let q = frame.local(p.cast::<f64>());
+        let a0 = rows * Vector3::new((u0 as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
+        for (j, p) in cloud.points[v * cloud.width + u0..v * cloud.width + u1]
+            .iter()
+            .enumerate()
+        {
+            let z = p.z as f64;
+            if z.is_finite() {
+                let q = (a0 + b_step * j as f64) * z - d;
                 if b.contains(&q) {
                     inside.push(q);
                 }
