@@ -51,6 +51,47 @@ impl Intrinsics {
     }
 }
 
+/// A named depth camera's image size and focal length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraPreset {
+    pub name: &'static str,
+    pub width: u32,
+    pub height: u32,
+    /// fx = fy (px): MuJoCo 2.2 cameras have square pixels.
+    pub focal: f64,
+}
+
+/// The cameras the suites can name.
+pub const CAMERA_PRESETS: [CameraPreset; 2] = [
+    CameraPreset {
+        name: "kinect_v1",
+        width: 640,
+        height: 480,
+        focal: 525.0,
+    },
+    CameraPreset {
+        name: "realsense_d435",
+        width: 640,
+        height: 480,
+        focal: 615.0,
+    },
+];
+
+impl CameraPreset {
+    pub fn by_name(name: &str) -> Option<CameraPreset> {
+        CAMERA_PRESETS.iter().copied().find(|p| p.name == name)
+    }
+
+    /// The vertical field of view MuJoCo needs for this focal length (deg).
+    pub fn fovy_deg(&self) -> f64 {
+        2.0 * (self.height as f64 / 2.0 / self.focal).atan().to_degrees()
+    }
+
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics::from_fovy(self.fovy_deg(), self.width, self.height)
+    }
+}
+
 /// `camera.json` as written next to a frame (DESIGN.md section 4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CameraFile {
@@ -71,6 +112,14 @@ pub struct CameraFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn presets_round_trip_their_focal_length() {
+        for p in CAMERA_PRESETS {
+            assert!((p.intrinsics().fx - p.focal).abs() < 1e-9, "{}", p.name);
+        }
+        assert!(CameraPreset::by_name("kinect_v2").is_none());
+    }
 
     #[test]
     fn project_inverts_back_project() {

@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod frame;
+pub mod noise;
 pub mod read;
 
 pub use camera::{CameraFile, Intrinsics};
