@@ -160,6 +160,22 @@ impl<'m> Data<'m> {
         self.slice_mut(ptr, n)
     }
 
+    /// Moves mocap body `mocap` (index among the mocap bodies) to a world position.
+    pub fn set_mocap_pos(&mut self, mocap: usize, pos: [f64; 3]) {
+        let n = self.model.nmocap();
+        assert!(mocap < n, "mocap id {mocap} out of range 0..{n}");
+        let ptr = self.raw().mocap_pos;
+        self.slice_mut(ptr, 3 * n)[3 * mocap..3 * mocap + 3].copy_from_slice(&pos);
+    }
+
+    /// Orients mocap body `mocap` by a quaternion (w, x, y, z).
+    pub fn set_mocap_quat(&mut self, mocap: usize, quat: [f64; 4]) {
+        let n = self.model.nmocap();
+        assert!(mocap < n, "mocap id {mocap} out of range 0..{n}");
+        let ptr = self.raw().mocap_quat;
+        self.slice_mut(ptr, 4 * n)[4 * mocap..4 * mocap + 4].copy_from_slice(&quat);
+    }
+
     fn vec3(&self, ptr: *mut f64, count: usize, id: usize) -> [f64; 3] {
         assert!(id < count, "id {id} out of range 0..{count}");
         let s = self.slice(ptr, 3 * count);

@@ -134,6 +134,29 @@ impl Model {
         unsafe { *self.raw().geom_bodyid.add(geom) as usize }
     }
 
+    /// The mocap index of a body, when it is a mocap body.
+    pub fn body_mocap(&self, body: usize) -> Option<usize> {
+        assert!(body < self.nbody(), "body id {body} out of range");
+        // SAFETY: body_mocapid has nbody entries.
+        let id = unsafe { *self.raw().body_mocapid.add(body) };
+        (id >= 0).then_some(id as usize)
+    }
+
+    /// Number of mocap bodies.
+    pub fn nmocap(&self) -> usize {
+        self.raw().nmocap as usize
+    }
+
+    /// Where a joint's coordinates start in qpos.
+    pub fn joint_qpos_address(&self, joint: usize) -> usize {
+        assert!(
+            joint < self.raw().njnt as usize,
+            "joint id {joint} out of range"
+        );
+        // SAFETY: jnt_qposadr has njnt entries.
+        unsafe { *self.raw().jnt_qposadr.add(joint) as usize }
+    }
+
     /// Vertical field of view of a camera (degrees).
     pub fn camera_fovy(&self, camera: usize) -> f64 {
         assert!(camera < self.ncam(), "camera id {camera} out of range");
