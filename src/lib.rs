@@ -10,6 +10,7 @@ pub mod detector;
 pub mod error;
 pub mod geometry;
 pub mod gripper;
+pub mod scene;
 pub mod sensor;
 pub mod sim;
 

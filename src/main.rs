@@ -20,14 +20,19 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a model camera to color.png, depth.png (uint16 mm), camera.json and segmentation.png.
+    /// Render a model camera (--mjcf, --camera) or a generated scene (--scene) to color.png,
+    /// depth.png (uint16 mm), camera.json and segmentation.png (scenes also depth_clean.png).
+    #[command(group(clap::ArgGroup::new("what").required(true).args(["mjcf", "scene"])))]
     Render {
         /// MJCF model file.
-        #[arg(long)]
-        mjcf: PathBuf,
+        #[arg(long, requires = "camera")]
+        mjcf: Option<PathBuf>,
         /// Name of the camera in the model.
         #[arg(long)]
-        camera: String,
+        camera: Option<String>,
+        /// A scene.json from `edgegrasp scene`: rendered with its camera and sensor noise.
+        #[arg(long, conflicts_with_all = ["mjcf", "camera", "width", "height", "hidden_groups"])]
+        scene: Option<PathBuf>,
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
@@ -40,6 +45,25 @@ enum Command {
         /// Geom groups to hide from the camera, e.g. --hide 3 --hide 4.
         #[arg(long = "hide")]
         hidden_groups: Vec<usize>,
+    },
+    /// Generate scene N of a suite (scene.json, scene.xml), or a contact sheet of its first scenes.
+    #[command(group(clap::ArgGroup::new("action").required(true).args(["index", "preview"])))]
+    Scene {
+        /// Scene suite (TOML), e.g. scenes/nightly.toml.
+        #[arg(long)]
+        suite: PathBuf,
+        /// Scene index within the suite.
+        #[arg(long, requires = "out")]
+        index: Option<usize>,
+        /// Output folder for scene.json and scene.xml.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write a contact sheet of the first --count scenes' colour images to this PNG.
+        #[arg(long)]
+        preview: Option<PathBuf>,
+        /// How many scenes the contact sheet shows.
+        #[arg(long, default_value_t = 8)]
+        count: usize,
     },
     /// Detect grasp handles in one RGB-D frame: handles.json, timings.json, overlay.png.
     Detect(DetectArgs),
@@ -84,11 +108,29 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render {
             mjcf,
             camera,
+            scene,
             out,
             width,
             height,
             hidden_groups,
         } => {
+            if let Some(path) = scene {
+                let scene = edgegrasp::scene::Scene::from_file(&path)?;
+                let files = scene.render()?.write(&out)?;
+                println!(
+                    "rendered scene {} of '{}' ({}):",
+                    scene.index,
+                    scene.suite,
+                    mujoco::gl_backend()?
+                );
+                files.iter().for_each(|f| println!("  {}", f.display()));
+                return Ok(());
+            }
+            let (Some(mjcf), Some(camera)) = (mjcf, camera) else {
+                return Err(Error::Usage(
+                    "render needs --mjcf and --camera, or --scene".into(),
+                ));
+            };
             let mut model = mujoco::Model::from_file(&mjcf)?;
             let (w0, h0) = model.offscreen_size();
             model.set_offscreen_size(width.unwrap_or(w0), height.unwrap_or(h0))?;
@@ -111,6 +153,13 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Scene {
+            suite,
+            index,
+            out,
+            preview,
+            count,
+        } => scene(&suite, index, out, preview, count),
         Command::Detect(args) => detect(args),
         Command::Info => {
             mujoco::init()?;
@@ -120,6 +169,62 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn scene(
+    suite_path: &std::path::Path,
+    index: Option<usize>,
+    out: Option<PathBuf>,
+    preview: Option<PathBuf>,
+    count: usize,
+) -> Result<()> {
+    use edgegrasp::scene::{Suite, generate::generate, preview::contact_sheet};
+    use edgegrasp::sensor::canvas::Canvas;
+    let suite = Suite::from_file(suite_path)?;
+    if let (Some(index), Some(out)) = (index, out) {
+        let t = std::time::Instant::now();
+        let scene = generate(&suite, index)?;
+        let files = scene.write(&out)?;
+        println!(
+            "scene {index} of '{}': {} objects ({} removed), settled in {:.2} s simulated, {:.0} ms wall",
+            suite.name,
+            scene.objects.len(),
+            scene.removed.len(),
+            scene.settle.simulated_s,
+            t.elapsed().as_secs_f64() * 1e3
+        );
+        files.iter().for_each(|f| println!("  {}", f.display()));
+        return Ok(());
+    }
+    let Some(path) = preview else {
+        return Err(Error::Usage(
+            "scene needs --index and --out, or --preview".into(),
+        ));
+    };
+    let count = count.min(suite.len());
+    let mut images = Vec::new();
+    for index in 0..count {
+        let view = generate(&suite, index)?.render()?;
+        eprint!("\rpreview: scene {}/{count}", index + 1);
+        images.push((index, Canvas::from_frame(&view.noisy)));
+    }
+    eprintln!();
+    let sheet = contact_sheet(&images, 4, 2);
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("preview.png");
+    edgegrasp::sensor::frame::write_files_atomically(dir, &[(name, sheet.png()?)])?;
+    println!(
+        "contact sheet of {count} scenes of '{}': {}",
+        suite.name,
+        path.display()
+    );
+    Ok(())
 }
 
 fn detect(args: DetectArgs) -> Result<()> {

@@ -1,6 +1,7 @@
 //! Poses, frames and the small linear algebra of the detector. Names carry
 //! their frames: `world_from_camera` maps camera coordinates to world coordinates.
 
+pub mod collision;
 pub mod eigen;
 pub mod line;
 

@@ -1,6 +1,7 @@
 //! Sensors: the camera model, `Frame`s, and their files (read and written).
 
 pub mod camera;
+pub mod canvas;
 pub mod frame;
 pub mod noise;
 pub mod read;

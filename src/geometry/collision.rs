@@ -1,0 +1,144 @@
+//! The one boundary between nalgebra (edgegrasp's maths) and parry's glam
+//! types: exact collision queries on the true shapes.
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+
+/// A primitive in MuJoCo's conventions: cylinders and capsules along local z.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Primitive {
+    /// Half extents (m).
+    Box {
+        half: [f64; 3],
+    },
+    /// Radius and half height along z (m).
+    Cylinder {
+        radius: f64,
+        half_height: f64,
+    },
+    /// Radius and half length of the segment along z (m).
+    Capsule {
+        radius: f64,
+        half_height: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
+}
+
+impl Primitive {
+    /// Half extents of the primitive's own bounding box (m).
+    pub fn half_extents(&self) -> Vector3<f64> {
+        match *self {
+            Primitive::Box { half } => Vector3::from(half),
+            Primitive::Cylinder {
+                radius,
+                half_height,
+            } => Vector3::new(radius, radius, half_height),
+            Primitive::Capsule {
+                radius,
+                half_height,
+            } => Vector3::new(radius, radius, half_height + radius),
+            Primitive::Sphere { radius } => Vector3::repeat(radius),
+        }
+    }
+
+    pub fn volume(&self) -> f64 {
+        use std::f64::consts::PI;
+        match *self {
+            Primitive::Box { half } => 8.0 * half[0] * half[1] * half[2],
+            Primitive::Cylinder {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height,
+            Primitive::Capsule {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height + 4.0 / 3.0 * PI * radius.powi(3),
+            Primitive::Sphere { radius } => 4.0 / 3.0 * PI * radius.powi(3),
+        }
+    }
+
+    /// parry's shape, and the local rotation that maps parry's y-axis
+    /// cylinders onto MuJoCo's z-axis ones.
+    fn parry(&self) -> (SharedShape, UnitQuaternion<f64>) {
+        let y_to_z =
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        match *self {
+            Primitive::Box { half } => (
+                SharedShape::new(Cuboid::new(Vector::new(half[0], half[1], half[2]))),
+                UnitQuaternion::identity(),
+            ),
+            Primitive::Cylinder {
+                radius,
+                half_height,
+            } => (SharedShape::new(Cylinder::new(half_height, radius)), y_to_z),
+            Primitive::Capsule {
+                radius,
+                half_height,
+            } => (
+                SharedShape::new(Capsule::new_z(half_height, radius)),
+                UnitQuaternion::identity(),
+            ),
+            Primitive::Sphere { radius } => (
+                SharedShape::new(Ball::new(radius)),
+                UnitQuaternion::identity(),
+            ),
+        }
+    }
+}
+
+fn to_pose(p: &Isometry3<f64>) -> Pose {
+    let t = p.translation.vector;
+    let q = p.rotation.quaternion();
+    Pose::from_parts(
+        Vector::new(t.x, t.y, t.z),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// A rigid shape made of primitives at poses in its own frame.
+#[derive(Clone)]
+pub struct Compound {
+    shape: SharedShape,
+}
+
+impl Compound {
+    pub fn new(parts: &[(Isometry3<f64>, Primitive)]) -> Compound {
+        let shapes = parts
+            .iter()
+            .map(|(pose, prim)| {
+                let (shape, fix) = prim.parry();
+                (
+                    to_pose(&Isometry3::from_parts(
+                        pose.translation,
+                        pose.rotation * fix,
+                    )),
+                    shape,
+                )
+            })
+            .collect();
+        Compound {
+            shape: SharedShape::compound(shapes),
+        }
+    }
+
+    /// Whether two shapes at world poses overlap or come closer than `margin` (m).
+    pub fn near(
+        &self,
+        pose: &Isometry3<f64>,
+        other: &Compound,
+        other_pose: &Isometry3<f64>,
+        margin: f64,
+    ) -> bool {
+        parry3d_f64::query::distance(
+            &to_pose(pose),
+            &*self.shape,
+            &to_pose(other_pose),
+            &*other.shape,
+        )
+        .map_or(true, |d| d.distance <= margin)
+    }
+}

@@ -1,0 +1,323 @@
+//! Scene generation: scene N of a suite, from its seed alone. Objects are
+//! placed by the group's mode and settled in MuJoCo until at rest (bounded
+//! time); objects that leave the support are removed and reported.
+
+use super::mjcf::{self, BIN_HEIGHT, BIN_INNER, TABLE_HALF, Walls};
+use super::objects::{self, ObjectDef};
+use super::suite::{Group, Mode, Suite, Support};
+use super::{Scene, SceneCamera, SceneObject, SettleReport, uniform};
+use crate::error::{Error, Result};
+use crate::gripper::GripperModel;
+use crate::sensor::camera::CameraPreset;
+use crate::sim::mujoco::{Data, Model, ObjectKind};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+/// Objects count as at rest below this speed (m/s) (angular speed times 5 cm counts too).
+pub const REST_SPEED: f64 = 1e-3;
+/// Longest settling phase (simulated s).
+pub const MAX_SETTLE_S: f64 = 4.0;
+/// Clearance kept between objects placed side by side (m).
+pub const PLACEMENT_MARGIN: f64 = 0.005;
+
+fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+fn unit_quat(q: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+fn pose_of(o: &SceneObject) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(Vector3::from(o.pos)), unit_quat(o.quat))
+}
+
+/// Lowest point of an object at an orientation, relative to its frame origin (m).
+fn bottom(def: &ObjectDef, rotation: &UnitQuaternion<f64>) -> f64 {
+    let (lo, hi) = def.bounds();
+    (0..8)
+        .map(|k| {
+            let c = Vector3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            (rotation * Point3::from(c)).z
+        })
+        .fold(f64::MAX, f64::min)
+}
+
+/// A uniformly random rotation (Shoemake).
+fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+    let (u1, u2, u3) = (uniform(rng), uniform(rng), uniform(rng));
+    let tau = 2.0 * std::f64::consts::PI;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        b * (tau * u3).cos(),
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+    ))
+}
+
+fn yaw(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(
+        &Vector3::z_axis(),
+        2.0 * std::f64::consts::PI * uniform(rng),
+    )
+}
+
+/// MuJoCo camera axes (x right, y up) for a camera at `pos` looking at `target`;
+/// `azimuth` fixes the roll when looking straight down.
+pub fn look_at(pos: Vector3<f64>, target: Vector3<f64>, azimuth: f64) -> [f64; 6] {
+    let back = (pos - target).normalize();
+    let x = Vector3::new(-azimuth.sin(), azimuth.cos(), 0.0);
+    let x = (x - back * x.dot(&back)).normalize();
+    let y = back.cross(&x);
+    [x.x, x.y, x.z, y.x, y.y, y.z]
+}
+
+/// A camera of the group's preset on the spherical cap over the workspace centre.
+fn draw_camera(group: &Group, rng: &mut ChaCha8Rng) -> SceneCamera {
+    let preset = CameraPreset::by_name(&group.camera).expect("validated preset");
+    let [d0, d1] = group.camera_distance;
+    let [p0, p1] = group.camera_polar_deg;
+    let r = d0 + (d1 - d0) * uniform(rng);
+    let theta = (p0 + (p1 - p0) * uniform(rng)).to_radians();
+    let phi = 2.0 * std::f64::consts::PI * uniform(rng);
+    let pos = Vector3::new(
+        r * theta.sin() * phi.cos(),
+        r * theta.sin() * phi.sin(),
+        r * theta.cos(),
+    );
+    SceneCamera {
+        preset: preset.name.into(),
+        pos: pos.into(),
+        xyaxes: look_at(pos, Vector3::zeros(), phi),
+        fovy_deg: preset.fovy_deg(),
+        width: preset.width,
+        height: preset.height,
+    }
+}
+
+/// The objects of one scene, drawn from the group's set.
+fn draw_objects(group: &Group, within: usize, rng: &mut ChaCha8Rng) -> Vec<ObjectDef> {
+    let candidates = group.candidates();
+    if group.mode == Mode::Single {
+        // Every object in turn, then again in its next resting pose.
+        let name = &candidates[within % candidates.len()];
+        return vec![lookup(name, 0, rng)];
+    }
+    let (lo, hi) = group.objects.bounds();
+    let n = lo + ((hi - lo + 1) as f64 * uniform(rng)) as usize;
+    (0..n.min(hi))
+        .map(|k| {
+            let pick =
+                ((candidates.len() as f64 * uniform(rng)) as usize).min(candidates.len() - 1);
+            lookup(&candidates[pick], k, rng)
+        })
+        .collect()
+}
+
+fn lookup(name: &str, k: usize, rng: &mut ChaCha8Rng) -> ObjectDef {
+    if name == objects::PRIMITIVES {
+        objects::random_primitive(rng, k)
+    } else {
+        objects::by_name(name).expect("validated object name")
+    }
+}
+
+/// Draws an object's orientation and the height of its frame origin.
+pub type Orient<'a> = dyn FnMut(&ObjectDef, &mut ChaCha8Rng) -> (UnitQuaternion<f64>, f64) + 'a;
+
+/// Rejection-samples each object into the region `half` (x, y) at heights
+/// `z` free of overlap with those placed before it; returns the placed
+/// objects and the names of those that found no room.
+pub fn place(
+    defs: Vec<ObjectDef>,
+    half: [f64; 2],
+    rng: &mut ChaCha8Rng,
+    orient: &mut Orient<'_>,
+) -> (Vec<SceneObject>, Vec<String>) {
+    let mut placed: Vec<(SceneObject, objects::ObjectDef)> = Vec::new();
+    let mut removed = Vec::new();
+    for def in defs {
+        let shape = def.shape();
+        let mut done = false;
+        for _ in 0..300 {
+            let (rotation, z) = orient(&def, rng);
+            let x = half[0] * (2.0 * uniform(rng) - 1.0);
+            let y = half[1] * (2.0 * uniform(rng) - 1.0);
+            let pose = Isometry3::from_parts(Translation3::new(x, y, z), rotation);
+            let clear = placed
+                .iter()
+                .all(|(o, d)| !shape.near(&pose, &d.shape(), &pose_of(o), PLACEMENT_MARGIN));
+            if clear {
+                let body = format!("obj_{}", placed.len());
+                placed.push((
+                    SceneObject {
+                        body,
+                        def: def.clone(),
+                        pos: [x, y, z],
+                        quat: quat(&rotation),
+                    },
+                    def.clone(),
+                ));
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            removed.push(def.name.clone());
+        }
+    }
+    (placed.into_iter().map(|(o, _)| o).collect(), removed)
+}
+
+/// Packed placement: upright (each object's first resting pose), random yaw,
+/// 1 mm above the table, rejection-sampled over the workspace free of overlap.
+pub fn place_packed(defs: Vec<ObjectDef>, rng: &mut ChaCha8Rng) -> (Vec<SceneObject>, Vec<String>) {
+    place(defs, [0.17, 0.12], rng, &mut |d, r| {
+        let q = yaw(r) * unit_quat(d.rest_poses[0]);
+        (q, 0.001 - bottom(d, &q))
+    })
+}
+
+/// Steps the scene until every object is at rest (or `MAX_SETTLE_S`), and returns the settled poses.
+fn settle(
+    support: Support,
+    objects: &[SceneObject],
+    walls: Option<Walls>,
+    camera: &SceneCamera,
+    gripper: &GripperModel,
+) -> Result<(Vec<SceneObject>, f64, f64)> {
+    let xml = mjcf::scene_mjcf(&support, objects, walls, camera, gripper);
+    let model = Model::from_xml_str(&xml)?;
+    let mut data = Data::new(&model)?;
+    let bodies: Vec<usize> = objects
+        .iter()
+        .map(|o| model.id(ObjectKind::Body, &o.body).expect("object body"))
+        .collect();
+    let (mut t, mut calm) = (0.0, 0);
+    let mut speed = f64::MAX;
+    while t < MAX_SETTLE_S && calm < 2 {
+        data.step_for(0.05)
+            .map_err(|w| Error::MuJoCo(format!("settling diverged: {w}")))?;
+        t += 0.05;
+        speed = (0..objects.len())
+            .map(|k| {
+                let v = &data.qvel()[6 * k..6 * k + 6];
+                let lin = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let ang = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt() * 0.05;
+                lin.max(ang)
+            })
+            .fold(0.0, f64::max);
+        calm = if speed < REST_SPEED { calm + 1 } else { 0 };
+    }
+    let settled = objects
+        .iter()
+        .zip(&bodies)
+        .map(|(o, &b)| SceneObject {
+            pos: data.body_pos(b),
+            quat: data.body_quat(b),
+            ..o.clone()
+        })
+        .collect();
+    Ok((settled, t, speed))
+}
+
+/// Whether an object still stands on the support.
+fn on_support(o: &SceneObject) -> bool {
+    let [x, y, z] = o.pos;
+    z > -0.02 && x.abs() < TABLE_HALF[0] && y.abs() < TABLE_HALF[1]
+}
+
+/// Scene `index` of a suite.
+pub fn generate(suite: &Suite, index: usize) -> Result<Scene> {
+    let (group, within) = suite.group_of(index).ok_or_else(|| {
+        Error::Usage(format!(
+            "suite '{}' has {} scenes; index {index} is past its end",
+            suite.name,
+            suite.len()
+        ))
+    })?;
+    let seed = suite.scene_seed(index);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let camera = draw_camera(group, &mut rng);
+    let gripper = GripperModel::preset(&group.gripper).expect("validated gripper");
+    let defs = draw_objects(group, within, &mut rng);
+    let support = group.support();
+    let n_candidates = group.candidates().len();
+    let (objects, mut removed) = match group.mode {
+        Mode::Single => {
+            let rest_index = within / n_candidates;
+            place(defs, [0.03, 0.03], &mut rng, &mut |d, r| {
+                let rest = unit_quat(d.rest_poses[rest_index % d.rest_poses.len()]);
+                let q = yaw(r) * rest;
+                (q, 0.001 - bottom(d, &q))
+            })
+        }
+        Mode::Packed => place_packed(defs, &mut rng),
+        Mode::Pile | Mode::Bin => place(defs, [0.08, 0.06], &mut rng, &mut |d, r| {
+            let q = random_rotation(r);
+            (q, 0.1 + 0.2 * uniform(r) - bottom(d, &q))
+        }),
+    };
+    let mut total = 0.0;
+    let (mut settled, t, mut speed) = match group.mode {
+        Mode::Pile => settle(support, &objects, Some((0.12, 0.1, 0.5)), &camera, &gripper)?,
+        Mode::Bin => settle(
+            support,
+            &objects,
+            Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
+            &camera,
+            &gripper,
+        )?,
+        Mode::Single | Mode::Packed => settle(support, &objects, None, &camera, &gripper)?,
+    };
+    total += t;
+    // The drop box goes; what fell off goes; the rest settles again.
+    if matches!(group.mode, Mode::Pile | Mode::Bin) || settled.iter().any(|o| !on_support(o)) {
+        removed.extend(
+            settled
+                .iter()
+                .filter(|o| !on_support(o))
+                .map(|o| o.def.name.clone()),
+        );
+        settled.retain(on_support);
+        for (k, o) in settled.iter_mut().enumerate() {
+            o.body = format!("obj_{k}");
+        }
+        let (again, t, s) = settle(support, &settled, None, &camera, &gripper)?;
+        removed.extend(
+            again
+                .iter()
+                .filter(|o| !on_support(o))
+                .map(|o| o.def.name.clone()),
+        );
+        settled = again.into_iter().filter(on_support).collect();
+        for (k, o) in settled.iter_mut().enumerate() {
+            o.body = format!("obj_{k}");
+        }
+        total += t;
+        speed = s;
+    }
+    Ok(Scene {
+        suite: suite.name.clone(),
+        index,
+        seed,
+        mode: group.mode,
+        support,
+        objects: settled,
+        removed,
+        camera,
+        noise: group.noise.clone(),
+        gripper,
+        settle: SettleReport {
+            simulated_s: total,
+            max_speed: speed,
+            at_rest: speed < REST_SPEED,
+        },
+    })
+}

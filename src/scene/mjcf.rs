@@ -1,0 +1,118 @@
+//! The MJCF of a scene: table (or bin), objects on free joints, the gripper
+//! parked out of the way and hidden from the camera, the camera.
+
+use super::{SceneCamera, SceneObject, Support, objects::TABLE_RGBA};
+use crate::gripper::GripperModel;
+
+/// The table top: z = 0 is its surface, the workspace centre is the origin.
+pub const TABLE_HALF: [f64; 3] = [0.4, 0.3, 0.02];
+/// Bin walls: inner half sizes along x and y, height (m).
+pub const BIN_INNER: [f64; 2] = [0.2, 0.15];
+pub const BIN_HEIGHT: f64 = 0.08;
+/// Where the gripper waits, far above the table.
+pub const GRIPPER_PARK: [f64; 3] = [0.0, 0.0, 1.5];
+
+/// Walls around the workspace: (inner half x, inner half y, height).
+pub type Walls = (f64, f64, f64);
+
+fn walls_xml(name: &str, (hx, hy, height): Walls) -> String {
+    let t = 0.01;
+    let z = height / 2.0;
+    let h = height / 2.0;
+    let [r, g, b, _] = TABLE_RGBA;
+    [
+        (0.0, hy + t, hx + 2.0 * t, t),
+        (0.0, -hy - t, hx + 2.0 * t, t),
+        (hx + t, 0.0, t, hy),
+        (-hx - t, 0.0, t, hy),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(k, (x, y, sx, sy))| {
+        format!(r#"<geom name="{name}_{k}" type="box" pos="{x} {y} {z}" size="{sx} {sy} {h}" rgba="{} {} {} 1"/>"#, r * 0.8, g * 0.8, b * 0.8)
+    })
+    .collect::<Vec<_>>()
+    .join("\n    ")
+}
+
+/// The MJCF of a scene. `temporary_walls` are the pile's drop box.
+///
+/// Physics settings: 2 ms steps; elliptic friction cones with impratio 10;
+/// condim 6 on object geoms (torsional and rolling friction, or round
+/// objects roll for ever); contacts stiffer than MuJoCo's default (solref
+/// 5 ms, solimp 0.95-0.99), so resting objects sink well under 2 mm.
+pub fn scene_mjcf(
+    support: &Support,
+    objects: &[SceneObject],
+    temporary_walls: Option<Walls>,
+    camera: &SceneCamera,
+    gripper: &GripperModel,
+) -> String {
+    let [tx, ty, tz] = TABLE_HALF;
+    let [r, g, b, a] = TABLE_RGBA;
+    // The table top collides as a plane: MuJoCo 2.2 gives a cylinder standing
+    // on a plane several contact points but only one on a box, and on one
+    // point it spins for ever. The box below is for looks only.
+    let mut world = vec![
+        format!(
+            r#"<geom name="table" type="plane" size="{tx} {ty} 0.01" rgba="{r} {g} {b} {a}" friction="0.8 0.01 0.0002" condim="6"/>"#
+        ),
+        format!(
+            r#"<geom name="table_body" type="box" pos="0 0 {}" size="{tx} {ty} {tz}" rgba="{r} {g} {b} {a}" contype="0" conaffinity="0"/>"#,
+            -tz - 0.0005
+        ),
+    ];
+    if *support == Support::Bin {
+        world.push(walls_xml("bin", (BIN_INNER[0], BIN_INNER[1], BIN_HEIGHT)));
+    }
+    if let Some(w) = temporary_walls {
+        world.push(walls_xml("drop_box", w));
+    }
+    for o in objects {
+        let ([x, y, z], [qw, qx, qy, qz]) = (o.pos, o.quat);
+        world.push(format!(
+            r#"<body name="{}" pos="{x} {y} {z}" quat="{qw} {qx} {qy} {qz}"><freejoint/>{}</body>"#,
+            o.body,
+            o.def.mjcf_geoms(&o.body)
+        ));
+    }
+    let grip = gripper.to_mjcf(GRIPPER_PARK);
+    world.push(grip.worldbody);
+    let [cx, cy, cz] = camera.pos;
+    let ax = camera.xyaxes.map(|v| v.to_string()).join(" ");
+    world.push(format!(
+        r#"<camera name="camera" pos="{cx} {cy} {cz}" xyaxes="{ax}" fovy="{}"/>"#,
+        camera.fovy_deg
+    ));
+    format!(
+        r#"<mujoco model="edgegrasp_scene">
+  <option timestep="0.002" cone="elliptic" impratio="10"/>
+  <statistic extent="1" center="0 0 0"/>
+  <default>
+    <geom solref="0.005 1" solimp="0.95 0.99 0.001"/>
+  </default>
+  <visual>
+    <global offwidth="{w}" offheight="{h}"/>
+    <map znear="0.01" zfar="20"/>
+    <headlight ambient=".35 .35 .35" diffuse=".55 .55 .55" specular=".1 .1 .1"/>
+  </visual>
+  <worldbody>
+    <light name="top" pos="0.3 -0.4 2.0" dir="-0.15 0.2 -1" diffuse=".4 .4 .4"/>
+    <geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba=".3 .3 .32 1"/>
+    {world}
+  </worldbody>
+  <actuator>
+    {act}
+  </actuator>
+  <equality>
+    {eq}
+  </equality>
+</mujoco>
+"#,
+        w = camera.width,
+        h = camera.height,
+        world = world.join("\n    "),
+        act = grip.actuator,
+        eq = grip.equality,
+    )
+}

@@ -1,0 +1,168 @@
+//! Scenes: the object library, scene suites, seeded clutter generation with
+//! MuJoCo settling, and the MJCF of a settled scene.
+
+pub mod objects;
+pub mod suite;
+
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::Rng;
+
+/// A uniform draw in [0, 1) from a ChaCha stream.
+pub(crate) fn uniform(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
+pub mod generate;
+pub mod mjcf;
+pub mod preview;
+
+use crate::error::{Error, Result};
+use crate::gripper::GripperModel;
+use crate::sensor::noise::NoiseModel;
+use objects::ObjectDef;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+pub use suite::{Mode, Suite, Support};
+
+/// One object of a scene and where it settled.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneObject {
+    /// The MJCF body name, `obj_<k>`.
+    pub body: String,
+    pub def: ObjectDef,
+    /// World position (m) and orientation (w, x, y, z) of the body frame.
+    pub pos: [f64; 3],
+    pub quat: [f64; 4],
+}
+
+/// The scene's camera: a preset at a pose on the spherical cap.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneCamera {
+    pub preset: String,
+    pub pos: [f64; 3],
+    /// MuJoCo's camera x (right) and y (up) axes in the world.
+    pub xyaxes: [f64; 6],
+    pub fovy_deg: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// How settling went.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SettleReport {
+    /// Simulated seconds spent settling, all phases together.
+    pub simulated_s: f64,
+    /// Fastest object at the end (m/s).
+    pub max_speed: f64,
+    /// Whether every object came to rest within the time bound.
+    pub at_rest: bool,
+}
+
+/// A generated scene: its spec and the settled poses. `scene.json` stores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub suite: String,
+    pub index: usize,
+    pub seed: u64,
+    pub mode: Mode,
+    pub support: Support,
+    pub objects: Vec<SceneObject>,
+    /// Objects that left the support (or could not be placed), by name.
+    pub removed: Vec<String>,
+    pub camera: SceneCamera,
+    pub noise: NoiseModel,
+    pub gripper: GripperModel,
+    pub settle: SettleReport,
+}
+
+impl Scene {
+    pub fn to_json(&self) -> Vec<u8> {
+        serde_json::to_vec_pretty(self).expect("scenes serialise")
+    }
+
+    pub fn from_file(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
+        serde_json::from_str(&text)
+            .map_err(|e| Error::input(path, format!("not a scene file: {e}")))
+    }
+
+    /// The MJCF of the settled scene.
+    pub fn mjcf(&self) -> String {
+        mjcf::scene_mjcf(
+            &self.support,
+            &self.objects,
+            None,
+            &self.camera,
+            &self.gripper,
+        )
+    }
+}
+
+/// A scene as its camera sees it.
+pub struct SceneView {
+    /// The perfect render and its segmentation (body ids).
+    pub clean: crate::sim::CameraView,
+    /// What the sensor returns: the render with the scene's noise.
+    pub noisy: crate::sensor::Frame,
+}
+
+/// Mixed into the scene seed for the sensor noise, so that noise draws never
+/// repeat the draws that built the scene.
+const NOISE_STREAM: u64 = 0x6E6F_6973_6531;
+
+impl Scene {
+    /// Renders the scene's camera (gripper hidden) and applies its noise.
+    pub fn render(&self) -> Result<SceneView> {
+        use crate::sim::mujoco::{Data, Model, RenderOptions, Renderer};
+        let model = Model::from_xml_str(&self.mjcf())?;
+        let mut data = Data::new(&model)?;
+        let mut renderer = Renderer::new(&model)?;
+        let options = RenderOptions {
+            hidden_groups: vec![crate::gripper::GRIPPER_GEOM_GROUP],
+            ..Default::default()
+        };
+        let clean = crate::sim::render_camera(&mut renderer, &mut data, "camera", &options)?;
+        let noisy =
+            crate::sensor::noise::apply(&clean.frame, &self.noise, self.seed ^ NOISE_STREAM);
+        Ok(SceneView { clean, noisy })
+    }
+
+    /// Writes `scene.json` and `scene.xml` into `dir`.
+    pub fn write(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+        crate::sensor::frame::write_files_atomically(
+            dir,
+            &[
+                ("scene.json", self.to_json()),
+                ("scene.xml", self.mjcf().into_bytes()),
+            ],
+        )
+    }
+}
+
+impl SceneView {
+    /// Writes the noisy frame (`color.png`, `depth.png`, `camera.json`), the
+    /// clean depth (`depth_clean.png`) and `segmentation.png` into `dir`.
+    pub fn write(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+        use crate::sensor::frame::{depth_to_mm, encode_u16_png, write_frame};
+        let (w, h) = (self.noisy.width(), self.noisy.height());
+        let ids: Vec<u16> = self
+            .clean
+            .segmentation
+            .iter()
+            .map(|&b| b.min(u16::MAX as u32) as u16)
+            .collect();
+        let extra = vec![
+            (
+                "depth_clean.png",
+                encode_u16_png(&depth_to_mm(&self.clean.frame.depth), w, h)?,
+            ),
+            ("segmentation.png", encode_u16_png(&ids, w, h)?),
+        ];
+        write_frame(dir, &self.noisy, extra)
+    }
+}
