@@ -29,3 +29,4 @@ bench: deps
 	MUJOCO_GL=osmesa $(CARGO) bench --bench render
 	$(CARGO) bench --bench step
 	$(CARGO) bench --bench detector
+	$(CARGO) bench --bench scene

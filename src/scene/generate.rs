@@ -17,7 +17,7 @@ use rand_chacha::rand_core::SeedableRng;
 /// Objects count as at rest below this speed (m/s) (angular speed times 5 cm counts too).
 pub const REST_SPEED: f64 = 1e-3;
 /// Longest settling phase (simulated s).
-pub const MAX_SETTLE_S: f64 = 4.0;
+pub const MAX_SETTLE_S: f64 = 5.0;
 /// Clearance kept between objects placed side by side (m).
 pub const PLACEMENT_MARGIN: f64 = 0.005;
 
@@ -259,10 +259,18 @@ pub fn generate(suite: &Suite, index: usize) -> Result<Scene> {
             })
         }
         Mode::Packed => place_packed(defs, &mut rng),
-        Mode::Pile | Mode::Bin => place(defs, [0.08, 0.06], &mut rng, &mut |d, r| {
-            let q = random_rotation(r);
-            (q, 0.1 + 0.2 * uniform(r) - bottom(d, &q))
-        }),
+        Mode::Pile | Mode::Bin => {
+            // Dropped from 0.1-0.3 m; a crowded drop box stacks the later objects higher.
+            let mut k = 0;
+            place(defs, [0.09, 0.07], &mut rng, &mut |d, r| {
+                let q = random_rotation(r);
+                k += 1;
+                (
+                    q,
+                    0.1 + (0.2 + 0.01 * k as f64) * uniform(r) - bottom(d, &q),
+                )
+            })
+        }
     };
     let mut total = 0.0;
     let (mut settled, t, mut speed) = match group.mode {

@@ -38,9 +38,12 @@ fn walls_xml(name: &str, (hx, hy, height): Walls) -> String {
 /// The MJCF of a scene. `temporary_walls` are the pile's drop box.
 ///
 /// Physics settings: 2 ms steps; elliptic friction cones with impratio 10;
+/// `multiccd` (several contact points between convex geoms: without it a
+/// cylinder standing on a box touches at one point and wobbles for ever);
 /// condim 6 on object geoms (torsional and rolling friction, or round
 /// objects roll for ever); contacts stiffer than MuJoCo's default (solref
-/// 5 ms, solimp 0.95-0.99), so resting objects sink well under 2 mm.
+/// 5 ms, solimp 0.95-0.99), so resting objects sink well under 2 mm; a
+/// little damping on the free joints, like air drag (0.002 N s/m).
 pub fn scene_mjcf(
     support: &Support,
     objects: &[SceneObject],
@@ -71,7 +74,7 @@ pub fn scene_mjcf(
     for o in objects {
         let ([x, y, z], [qw, qx, qy, qz]) = (o.pos, o.quat);
         world.push(format!(
-            r#"<body name="{}" pos="{x} {y} {z}" quat="{qw} {qx} {qy} {qz}"><freejoint/>{}</body>"#,
+            r#"<body name="{}" pos="{x} {y} {z}" quat="{qw} {qx} {qy} {qz}"><joint type="free" damping="0.002"/>{}</body>"#,
             o.body,
             o.def.mjcf_geoms(&o.body)
         ));
@@ -86,7 +89,10 @@ pub fn scene_mjcf(
     ));
     format!(
         r#"<mujoco model="edgegrasp_scene">
-  <option timestep="0.002" cone="elliptic" impratio="10"/>
+  <option timestep="0.002" cone="elliptic" impratio="10">
+    <flag multiccd="enable"/>
+  </option>
+  <size njmax="8000" nconmax="2000"/>
   <statistic extent="1" center="0 0 0"/>
   <default>
     <geom solref="0.005 1" solimp="0.95 0.99 0.001"/>
