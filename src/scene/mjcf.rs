@@ -92,7 +92,7 @@ pub fn scene_mjcf(
   <option timestep="0.002" cone="elliptic" impratio="10">
     <flag multiccd="enable"/>
   </option>
-  <size njmax="8000" nconmax="2000"/>
+  <size njmax="{njmax}" nconmax="{nconmax}"/>
   <statistic extent="1" center="0 0 0"/>
   <default>
     <geom solref="0.005 1" solimp="0.95 0.99 0.001"/>
@@ -117,6 +117,9 @@ pub fn scene_mjcf(
 "#,
         w = camera.width,
         h = camera.height,
+        // MuJoCo 2.2 sizes its solver by these, so each step costs with them: grow with the scene.
+        njmax = 300 + 150 * objects.len(),
+        nconmax = 60 + 40 * objects.len(),
         world = world.join("\n    "),
         act = grip.actuator,
         eq = grip.equality,
