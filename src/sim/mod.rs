@@ -3,6 +3,7 @@
 
 #[allow(unsafe_code)]
 pub mod mujoco;
+pub mod trial;
 
 use crate::error::{Error, Result};
 use crate::sensor::{Frame, Intrinsics, frame};

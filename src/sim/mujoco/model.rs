@@ -157,6 +157,16 @@ impl Model {
         unsafe { *self.raw().jnt_qposadr.add(joint) as usize }
     }
 
+    /// Where a joint's velocities start in qvel.
+    pub fn joint_dof_address(&self, joint: usize) -> usize {
+        assert!(
+            joint < self.raw().njnt as usize,
+            "joint id {joint} out of range"
+        );
+        // SAFETY: jnt_dofadr has njnt entries.
+        unsafe { *self.raw().jnt_dofadr.add(joint) as usize }
+    }
+
     /// Vertical field of view of a camera (degrees).
     pub fn camera_fovy(&self, camera: usize) -> f64 {
         assert!(camera < self.ncam(), "camera id {camera} out of range");

@@ -1,0 +1,137 @@
+//! Physics trials end the way the physics says. A box on the table gripped
+//! across its short side comes up (success); the same grasp 5 cm beyond the
+//! box closes on air (no_contact); a hand brought up through the table is in
+//! collision at the pre-grasp (pregrasp_collision); a heavy, slippery box
+//! slides out of the fingers (slipped). Same inputs, same outcome.
+
+use edgegrasp::geometry::collision::Primitive;
+use edgegrasp::gripper::GripperModel;
+use edgegrasp::scene::objects::{ObjectDef, Part};
+use edgegrasp::scene::{SceneCamera, SceneObject, Support, mjcf};
+use edgegrasp::sim::mujoco::{Data, Model};
+use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
+
+const HALF: [f64; 3] = [0.06, 0.025, 0.02];
+
+fn box_scene(mass: f64) -> String {
+    let def = ObjectDef {
+        name: "box".into(),
+        parts: vec![Part {
+            shape: Primitive::Box { half: HALF },
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            rgba: [0.8, 0.2, 0.1, 1.0],
+        }],
+        mass,
+        friction: 0.8,
+        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+    };
+    let obj = SceneObject {
+        body: "obj_0".into(),
+        def,
+        pos: [0.0, 0.0, HALF[2]],
+        quat: [1.0, 0.0, 0.0, 0.0],
+    };
+    let camera = SceneCamera {
+        preset: "kinect_v1".into(),
+        pos: [0.0, 0.0, 0.6],
+        xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        fovy_deg: 49.1,
+        width: 64,
+        height: 48,
+    };
+    mjcf::scene_mjcf(
+        &Support::Table,
+        &[obj],
+        None,
+        &camera,
+        &GripperModel::franka_hand(),
+    )
+}
+
+fn trial(xml: &str, tip: [f64; 3], approach: [f64; 3]) -> Outcome {
+    let model = Model::from_xml_str(xml).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    let grasp = Grasp {
+        tip,
+        approach,
+        closing: [0.0, 1.0, 0.0],
+    };
+    run_trial(
+        &mut data,
+        &GripperModel::franka_hand(),
+        &grasp,
+        "obj_0",
+        &TrialConfig::default(),
+    )
+    .unwrap()
+    .outcome
+}
+
+/// Fingertips 2.5 cm below the top face, coming straight down.
+const DOWN: [f64; 3] = [0.0, 0.0, -1.0];
+const TIP: [f64; 3] = [0.0, 0.0, 2.0 * HALF[2] - 0.025];
+
+#[test]
+fn box_gripped_across_its_short_side_comes_up() {
+    let xml = box_scene(0.15);
+    let model = Model::from_xml_str(&xml).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    let grasp = Grasp {
+        tip: TIP,
+        approach: DOWN,
+        closing: [0.0, 1.0, 0.0],
+    };
+    let r = run_trial(
+        &mut data,
+        &GripperModel::franka_hand(),
+        &grasp,
+        "obj_0",
+        &TrialConfig::default(),
+    )
+    .unwrap();
+    assert_eq!(r.outcome, Outcome::Success, "{r:?}");
+    assert!(
+        (r.target_rise - 0.1).abs() < 0.01,
+        "box rose {:.3} m",
+        r.target_rise
+    );
+    assert_eq!(r.lifted, vec!["obj_0".to_string()]);
+    // Deterministic: the same trial again gives the same numbers.
+    let mut again = Data::new(&model).unwrap();
+    let r2 = run_trial(
+        &mut again,
+        &GripperModel::franka_hand(),
+        &grasp,
+        "obj_0",
+        &TrialConfig::default(),
+    )
+    .unwrap();
+    assert_eq!(r, r2);
+}
+
+#[test]
+fn grasp_five_centimetres_beyond_the_box_closes_on_nothing() {
+    let off = [HALF[0] + 0.05, 0.0, TIP[2]];
+    assert_eq!(trial(&box_scene(0.15), off, DOWN), Outcome::NoContact);
+}
+
+#[test]
+fn hand_coming_up_through_the_table_collides_at_the_pregrasp() {
+    assert_eq!(
+        trial(&box_scene(0.15), [0.0, 0.0, HALF[2]], [0.0, 0.0, 1.0]),
+        Outcome::PregraspCollision
+    );
+}
+
+#[test]
+fn heavy_slippery_box_slips_out_of_the_fingers() {
+    // 5 kg at friction 0.05 (given priority, so it wins over the pads'):
+    // 2 x 70 N x 0.05 = 7 N of friction against 49 N of weight.
+    let xml = box_scene(5.0).replace(
+        r#"friction="0.8 0.01 0.0002" condim="6""#,
+        r#"friction="0.05 0.001 0.0001" condim="6" priority="2""#,
+    );
+    assert!(xml.contains("priority"));
+    assert_eq!(trial(&xml, TIP, DOWN), Outcome::Slipped);
+}
