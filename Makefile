@@ -37,3 +37,4 @@ bench: deps
 	$(CARGO) bench --bench step
 	$(CARGO) bench --bench detector
 	$(CARGO) bench --bench scene
+	$(CARGO) bench --bench trial

@@ -8,6 +8,7 @@
 
 pub mod detector;
 pub mod error;
+pub mod eval;
 pub mod geometry;
 pub mod gripper;
 pub mod scene;

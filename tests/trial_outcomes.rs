@@ -135,3 +135,32 @@ fn heavy_slippery_box_slips_out_of_the_fingers() {
     assert!(xml.contains("priority"));
     assert_eq!(trial(&xml, TIP, DOWN), Outcome::Slipped);
 }
+
+/// The whole loop on one box: render, detect, execute the top-ranked handle.
+#[test]
+fn detectors_top_handle_on_a_box_lifts_it() {
+    use edgegrasp::detector::{Detector, DetectorConfig};
+    use edgegrasp::sim::mujoco::{RenderOptions, Renderer};
+    let xml = box_scene(0.15).replace(
+        r#"<camera name="camera" pos="0 0 0.6" xyaxes="1 0 0 0 1 0" fovy="49.1"/>"#,
+        r#"<camera name="camera" pos="0.05 -0.15 0.6" xyaxes="1 0 0 0 0.97 0.243" fovy="49.134"/>"#,
+    ).replace(r#"offwidth="64" offheight="48""#, r#"offwidth="640" offheight="480""#);
+    let model = Model::from_xml_str(&xml).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    let mut renderer = Renderer::new(&model).unwrap();
+    let options = RenderOptions {
+        hidden_groups: vec![edgegrasp::gripper::GRIPPER_GEOM_GROUP],
+        ..Default::default()
+    };
+    let view = edgegrasp::sim::render_camera(&mut renderer, &mut data, "camera", &options).unwrap();
+    let hand = GripperModel::franka_hand();
+    let detection = Detector::new(DetectorConfig::default(), hand.clone()).detect(&view.frame);
+    let top = detection.handles().next().expect("a handle on the box");
+    let grasp = edgegrasp::eval::grasp::grasp_from_handle(
+        top,
+        &view.frame.world_from_camera.unwrap(),
+        &hand,
+    );
+    let r = run_trial(&mut data, &hand, &grasp, "obj_0", &TrialConfig::default()).unwrap();
+    assert_eq!(r.outcome, Outcome::Success, "{r:?} for {grasp:?}");
+}

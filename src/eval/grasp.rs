@@ -1,0 +1,29 @@
+//! From a detected handle (camera frame) to the grasp the hand executes (world frame).
+
+use crate::detector::Candidate;
+use crate::gripper::GripperModel;
+use crate::sim::trial::Grasp;
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// How far short of the free depth the gap test found the fingertips stop (m):
+/// they must not graze what limited that depth.
+pub const TIP_CLEARANCE: f64 = 0.005;
+
+/// The world-frame grasp of a handle: the fingertips go down the approach
+/// from c by the depth the gap test found free (at most l), less a clearance.
+pub fn grasp_from_handle(
+    handle: &Candidate,
+    world_from_camera: &Isometry3<f64>,
+    hand: &GripperModel,
+) -> Grasp {
+    let approach = world_from_camera.rotation * Vector3::from(handle.approach);
+    let closing = world_from_camera.rotation * Vector3::from(handle.closing);
+    let center = world_from_camera * Point3::from(Vector3::from(handle.center));
+    let depth = (handle.grasp_depth.min(hand.finger_length) - TIP_CLEARANCE).max(0.0);
+    let tip = center.coords + approach * depth;
+    Grasp {
+        tip: tip.into(),
+        approach: approach.into(),
+        closing: closing.into(),
+    }
+}

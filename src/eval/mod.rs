@@ -1,0 +1,4 @@
+//! Evaluation: detector handles turned into physical grasps, and (to come)
+//! labels, metrics, experiments and the nightly gate.
+
+pub mod grasp;
