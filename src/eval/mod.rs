@@ -2,3 +2,4 @@
 //! labels, metrics, experiments and the nightly gate.
 
 pub mod grasp;
+pub mod metrics;
