@@ -2,4 +2,5 @@
 //! labels, metrics, experiments and the nightly gate.
 
 pub mod grasp;
+pub mod label;
 pub mod metrics;

@@ -142,3 +142,65 @@ impl Compound {
         .map_or(true, |d| d.distance <= margin)
     }
 }
+
+fn from_vec(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+fn to_vec(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// Something a moving box can hit: a compound at a pose, or the table's half-space z <= 0.
+pub enum Obstacle<'a> {
+    Shape(&'a Compound, Isometry3<f64>),
+    Table,
+}
+
+impl Obstacle<'_> {
+    fn parts(&self) -> (Pose, SharedShape) {
+        match self {
+            Obstacle::Shape(c, pose) => (to_pose(pose), c.shape.clone()),
+            Obstacle::Table => (
+                Pose::IDENTITY,
+                SharedShape::new(parry3d_f64::shape::HalfSpace::new(Vector::Z)),
+            ),
+        }
+    }
+
+    /// Whether a box (half extents, pose) overlaps this obstacle.
+    pub fn overlaps_box(&self, half: Vector3<f64>, pose: &Isometry3<f64>) -> bool {
+        let (p, shape) = self.parts();
+        let cuboid = Cuboid::new(to_vec(&half));
+        parry3d_f64::query::intersection_test(&to_pose(pose), &cuboid, &p, &*shape)
+            .map_or(true, |i| i.intersecting)
+    }
+
+    /// A box moving from `pose` by `travel` (m, world): the fraction of the
+    /// travel at first contact, the contact point on the obstacle and its
+    /// outward normal there (world). None when it never touches.
+    pub fn cast_box(
+        &self,
+        half: Vector3<f64>,
+        pose: &Isometry3<f64>,
+        travel: Vector3<f64>,
+    ) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
+        let (p, shape) = self.parts();
+        let cuboid = Cuboid::new(to_vec(&half));
+        let options = parry3d_f64::query::ShapeCastOptions::with_max_time_of_impact(1.0);
+        let hit = parry3d_f64::query::cast_shapes(
+            &to_pose(pose),
+            to_vec(&travel),
+            &cuboid,
+            &p,
+            Vector::ZERO,
+            &*shape,
+            options,
+        )
+        .ok()
+        .flatten()?;
+        let point = p.transform_point(hit.witness2);
+        let normal = p.rotation * hit.normal2;
+        Some((hit.time_of_impact, from_vec(point), from_vec(normal)))
+    }
+}

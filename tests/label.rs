@@ -1,0 +1,142 @@
+//! The analytic label against geometry worked out by hand: a box gripped
+//! across its 5 cm side is a true handle with a 5 cm contact width; the same
+//! grasp 5 cm beyond the box meets nothing; a hand inside the table collides;
+//! a cylinder gripped 2 cm off its axis has contact normals 53 degrees off the
+//! closing line, outside the friction cone atan(0.5) = 26.6 degrees.
+
+use edgegrasp::eval::label::{LabelFailure, label};
+use edgegrasp::geometry::collision::Primitive;
+use edgegrasp::gripper::GripperModel;
+use edgegrasp::scene::objects::{ObjectDef, Part};
+use edgegrasp::scene::{Mode, Scene, SceneCamera, SceneObject, SettleReport, Support};
+use edgegrasp::sim::trial::Grasp;
+
+fn scene_with(shape: Primitive, z: f64) -> Scene {
+    let def = ObjectDef {
+        name: "thing".into(),
+        parts: vec![Part {
+            shape,
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            rgba: [0.8, 0.2, 0.1, 1.0],
+        }],
+        mass: 0.1,
+        friction: 0.8,
+        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+    };
+    Scene {
+        suite: "test".into(),
+        index: 0,
+        seed: 0,
+        mode: Mode::Single,
+        support: Support::Table,
+        objects: vec![SceneObject {
+            body: "obj_0".into(),
+            def,
+            pos: [0.0, 0.0, z],
+            quat: [1.0, 0.0, 0.0, 0.0],
+        }],
+        removed: vec![],
+        camera: SceneCamera {
+            preset: "kinect_v1".into(),
+            pos: [0.0, 0.0, 0.6],
+            xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            fovy_deg: 49.1,
+            width: 64,
+            height: 48,
+        },
+        noise: Default::default(),
+        gripper: GripperModel::franka_hand(),
+        settle: SettleReport {
+            simulated_s: 0.0,
+            max_speed: 0.0,
+            at_rest: true,
+        },
+    }
+}
+
+const DOWN: [f64; 3] = [0.0, 0.0, -1.0];
+
+#[test]
+fn box_across_its_short_side_is_a_true_handle() {
+    let scene = scene_with(
+        Primitive::Box {
+            half: [0.06, 0.025, 0.02],
+        },
+        0.02,
+    );
+    let across = Grasp {
+        tip: [0.0, 0.0, 0.015],
+        approach: DOWN,
+        closing: [0.0, 1.0, 0.0],
+    };
+    let l = label(&scene, &across, 0.5);
+    assert!(l.label, "{l:?}");
+    assert_eq!(l.object.as_deref(), Some("obj_0"));
+    assert!(
+        (l.width.unwrap() - 0.05).abs() < 1e-3,
+        "contact width {:?}",
+        l.width
+    );
+
+    let off = Grasp {
+        tip: [0.06 + 0.05, 0.0, 0.015],
+        ..across
+    };
+    assert_eq!(
+        label(&scene, &off, 0.5).failure,
+        Some(LabelFailure::NoContact)
+    );
+
+    let in_table = Grasp {
+        tip: [0.0, 0.0, -0.01],
+        ..across
+    };
+    assert_eq!(
+        label(&scene, &in_table, 0.5).failure,
+        Some(LabelFailure::Collision)
+    );
+
+    // Along the long side the box is 12 cm: the open fingers (8 cm) land on it.
+    let along = Grasp {
+        closing: [1.0, 0.0, 0.0],
+        ..across
+    };
+    assert_eq!(
+        label(&scene, &along, 0.5).failure,
+        Some(LabelFailure::Collision)
+    );
+}
+
+#[test]
+fn off_axis_grip_on_a_cylinder_is_not_antipodal() {
+    let scene = scene_with(
+        Primitive::Cylinder {
+            radius: 0.025,
+            half_height: 0.04,
+        },
+        0.04,
+    );
+    let centred = Grasp {
+        tip: [0.0, 0.0, 0.055],
+        approach: DOWN,
+        closing: [1.0, 0.0, 0.0],
+    };
+    let l = label(&scene, &centred, 0.5);
+    assert!(l.label && (l.width.unwrap() - 0.05).abs() < 1e-3, "{l:?}");
+    // The finger pads (2 cm wide) span y = 0.02-0.04: first contact at y = 0.02,
+    // normal asin(0.02 / 0.025) = 53 degrees off the closing line.
+    let off = Grasp {
+        tip: [0.0, 0.03, 0.055],
+        ..centred
+    };
+    let l = label(&scene, &off, 0.5);
+    assert_eq!(l.failure, Some(LabelFailure::NotAntipodal), "{l:?}");
+    assert!(
+        (l.width.unwrap() - 0.03).abs() < 2e-3,
+        "chord {:?}",
+        l.width
+    );
+    // With mu = 1.5 (cone 56 degrees) the same grip is antipodal.
+    assert!(label(&scene, &off, 1.5).label);
+}
