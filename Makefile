@@ -14,22 +14,18 @@ test: deps
 	$(CARGO) clippy --all-targets -- -D warnings
 	$(CARGO) test --all-targets
 
-# Until the evaluation lands, the main job is the best end-to-end run that
-# exists: a contact sheet of the nightly suite, and three of its scenes
-# (single object, packed, pile) generated, rendered with sensor noise, and
-# run through the detector.
-NIGHTLY_SCENES ?= 0 12 20
+# Until the nightly gate lands, the main job is the evaluation of the nightly
+# suite (every stage-1 hypothesis labelled and executed) with a contact sheet
+# of its scenes, and one scene taken through render and detect with pictures.
 nightly: deps
 	$(CARGO) build --release
 	./target/release/edgegrasp info
 	./target/release/edgegrasp scene --suite scenes/nightly.toml --preview $(OUT)/preview.png --count 24
-	for i in $(NIGHTLY_SCENES); do \
-	  ./target/release/edgegrasp scene --suite scenes/nightly.toml --index $$i --out $(OUT)/scene_$$i && \
-	  ./target/release/edgegrasp render --scene $(OUT)/scene_$$i/scene.json --out $(OUT)/scene_$$i/frame && \
-	  ./target/release/edgegrasp detect --color $(OUT)/scene_$$i/frame/color.png --depth $(OUT)/scene_$$i/frame/depth.png \
-	    --camera $(OUT)/scene_$$i/frame/camera.json --out $(OUT)/scene_$$i/detection --debug $(OUT)/scene_$$i/detection/debug \
-	  || exit 1; \
-	done
+	./target/release/edgegrasp eval --suite scenes/nightly.toml --out $(OUT)
+	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 12 --out $(OUT)/scene_12
+	./target/release/edgegrasp render --scene $(OUT)/scene_12/scene.json --out $(OUT)/scene_12/frame
+	./target/release/edgegrasp detect --color $(OUT)/scene_12/frame/color.png --depth $(OUT)/scene_12/frame/depth.png \
+	  --camera $(OUT)/scene_12/frame/camera.json --out $(OUT)/scene_12/detection --debug $(OUT)/scene_12/detection/debug
 
 bench: deps
 	MUJOCO_GL=egl $(CARGO) bench --bench render

@@ -67,6 +67,22 @@ enum Command {
     },
     /// Detect grasp handles in one RGB-D frame: handles.json, timings.json, overlay.png.
     Detect(DetectArgs),
+    /// Evaluate a suite: detect on every scene, label and execute every stage-1 hypothesis;
+    /// writes candidates.csv and summary.json.
+    Eval {
+        /// Scene suite (TOML).
+        #[arg(long)]
+        suite: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Detector configuration (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
 }
@@ -161,6 +177,60 @@ fn run(cli: Cli) -> Result<()> {
             count,
         } => scene(&suite, index, out, preview, count),
         Command::Detect(args) => detect(args),
+        Command::Eval {
+            suite,
+            out,
+            config,
+            jobs,
+        } => {
+            let suite_def = edgegrasp::scene::Suite::from_file(&suite)?;
+            let mut eval = edgegrasp::eval::run::EvalConfig::default();
+            if let Some(path) = config {
+                eval.detector = edgegrasp::detector::DetectorConfig::from_file(&path)?;
+            }
+            if let Some(n) = jobs {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n.max(1))
+                    .build_global()
+                    .ok();
+            }
+            let t = std::time::Instant::now();
+            let (summary, files) = edgegrasp::eval::run::evaluate(&suite_def, &eval, &out)?;
+            let show = |r: &edgegrasp::eval::metrics::Rate| {
+                format!(
+                    "{:5.1} % [{:5.1}, {:5.1}] n={}",
+                    100.0 * r.rate,
+                    100.0 * r.lo,
+                    100.0 * r.hi,
+                    r.n
+                )
+            };
+            println!(
+                "{} scenes, {} candidates in {:.1} s",
+                summary.scenes,
+                summary.candidates,
+                t.elapsed().as_secs_f64()
+            );
+            for (k, r) in &summary.precision {
+                println!("precision {k:<7} {}", show(r));
+            }
+            for (k, r) in &summary.success {
+                println!("success   {k:<7} {}", show(r));
+            }
+            println!("outcomes  {:?}", summary.outcomes);
+            for c in &summary.crashed {
+                eprintln!("edgegrasp: crashed: {c}");
+            }
+            files.iter().for_each(|f| println!("  {}", f.display()));
+            if summary.crashed.is_empty() {
+                Ok(())
+            } else {
+                Err(Error::MuJoCo(format!(
+                    "{} scenes crashed",
+                    summary.crashed.len()
+                )))
+            }
+        }
         Command::Info => {
             mujoco::init()?;
             println!("edgegrasp {}", env!("CARGO_PKG_VERSION"));

@@ -4,3 +4,4 @@
 pub mod grasp;
 pub mod label;
 pub mod metrics;
+pub mod run;
