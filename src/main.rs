@@ -83,6 +83,21 @@ enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Stage ablation from a run's candidates.csv: precision and success@1 per stage combination.
+    Ablate {
+        /// An eval output folder.
+        #[arg(long)]
+        run: PathBuf,
+    },
+    /// Cost-weight sweep over the (w1, w2, w3) simplex from a run's candidates.csv.
+    Sweep {
+        /// An eval output folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// Grid points along each edge of the simplex.
+        #[arg(long, default_value_t = 11)]
+        steps: usize,
+    },
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
 }
@@ -177,6 +192,8 @@ fn run(cli: Cli) -> Result<()> {
             count,
         } => scene(&suite, index, out, preview, count),
         Command::Detect(args) => detect(args),
+        Command::Ablate { run } => ablate(&run),
+        Command::Sweep { run, steps } => sweep(&run, steps),
         Command::Eval {
             suite,
             out,
@@ -294,6 +311,122 @@ fn scene(
         suite.name,
         path.display()
     );
+    Ok(())
+}
+
+fn default_weights() -> (edgegrasp::eval::experiments::Weights, f64) {
+    let d = edgegrasp::detector::DetectorConfig::default();
+    (
+        edgegrasp::eval::experiments::Weights {
+            w1: d.w1,
+            w2: d.w2,
+            w3: d.w3,
+        },
+        d.c_z_min_range,
+    )
+}
+
+fn pct(r: &edgegrasp::eval::metrics::Rate) -> String {
+    format!(
+        "{:.1} % [{:.1}, {:.1}] (n = {})",
+        100.0 * r.rate,
+        100.0 * r.lo,
+        100.0 * r.hi,
+        r.n
+    )
+}
+
+fn ablate(run: &std::path::Path) -> Result<()> {
+    use edgegrasp::eval::experiments;
+    let rows = experiments::read_candidates(&run.join("candidates.csv"))?;
+    let (w, floor) = default_weights();
+    let table = experiments::ablate(&rows, w, floor);
+    let mut md = String::from("| stages | precision | success@1 |\n|---|---|---|\n");
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    csv.write_record([
+        "stages",
+        "precision",
+        "precision_lo",
+        "precision_hi",
+        "n",
+        "success_at1",
+        "success_lo",
+        "success_hi",
+        "frames",
+    ])
+    .map_err(|e| Error::Usage(e.to_string()))?;
+    for r in &table {
+        md.push_str(&format!(
+            "| {} | {} | {} |\n",
+            r.stages,
+            pct(&r.precision),
+            pct(&r.success_at1)
+        ));
+        let f = |v: f64| format!("{v:.6}");
+        csv.write_record([
+            r.stages.clone(),
+            f(r.precision.rate),
+            f(r.precision.lo),
+            f(r.precision.hi),
+            r.precision.n.to_string(),
+            f(r.success_at1.rate),
+            f(r.success_at1.lo),
+            f(r.success_at1.hi),
+            r.success_at1.n.to_string(),
+        ])
+        .map_err(|e| Error::Usage(e.to_string()))?;
+    }
+    let csv = csv.into_inner().map_err(|e| Error::Usage(e.to_string()))?;
+    print!("{md}");
+    edgegrasp::sensor::frame::write_files_atomically(
+        run,
+        &[("ablation.csv", csv), ("ablation.md", md.into_bytes())],
+    )?;
+    Ok(())
+}
+
+fn sweep(run: &std::path::Path, steps: usize) -> Result<()> {
+    use edgegrasp::eval::experiments;
+    if !(2..=101).contains(&steps) {
+        return Err(Error::Usage(format!(
+            "--steps must be within 2..=101, got {steps}"
+        )));
+    }
+    let rows = experiments::read_candidates(&run.join("candidates.csv"))?;
+    let (w, floor) = default_weights();
+    let points = experiments::sweep(&rows, steps, floor);
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for p in &points {
+        csv.serialize((
+            p.w1, p.w2, p.w3, p.at1.rate, p.at1.lo, p.at1.hi, p.at1.n, p.at5.rate, p.at5.lo,
+            p.at5.hi, p.at5.n,
+        ))
+        .map_err(|e| Error::Usage(e.to_string()))?;
+    }
+    let body = csv.into_inner().map_err(|e| Error::Usage(e.to_string()))?;
+    let mut file = b"w1,w2,w3,at1,at1_lo,at1_hi,at1_n,at5,at5_lo,at5_hi,at5_n\n".to_vec();
+    file.extend(body);
+    let png = experiments::sweep_heatmap(&points, steps).png()?;
+    let files = edgegrasp::sensor::frame::write_files_atomically(
+        run,
+        &[("sweep.csv", file), ("sweep.png", png)],
+    )?;
+    let best = experiments::best(&points).ok_or_else(|| Error::Usage("empty sweep".into()))?;
+    let dist =
+        ((best.w1 - w.w1).powi(2) + (best.w2 - w.w2).powi(2) + (best.w3 - w.w3).powi(2)).sqrt();
+    println!(
+        "best weights w1 = {:.2}, w2 = {:.2}, w3 = {:.2}: success@1 {}, success@5 {}; {:.2} from the default ({:.2}, {:.2}, {:.2})",
+        best.w1,
+        best.w2,
+        best.w3,
+        pct(&best.at1),
+        pct(&best.at5),
+        dist,
+        w.w1,
+        w.w2,
+        w.w3
+    );
+    files.iter().for_each(|f| println!("  {}", f.display()));
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! Evaluation: detector handles turned into physical grasps, and (to come)
 //! labels, metrics, experiments and the nightly gate.
 
+pub mod experiments;
 pub mod grasp;
 pub mod label;
 pub mod metrics;

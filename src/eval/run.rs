@@ -201,12 +201,15 @@ pub struct Summary {
     pub suite: String,
     pub version: String,
     pub scenes: usize,
+    /// Scenes where the detector proposed nothing (left out of success@1).
+    pub frames_without_hypotheses: usize,
     /// Scenes that failed to evaluate, with why.
     pub crashed: Vec<String>,
     pub candidates: usize,
     /// True handles among the hypotheses that passed each stage.
     pub precision: BTreeMap<String, Rate>,
-    /// at1: the top-ranked handle of each frame (a frame without one fails);
+    /// at1: the top-ranked handle of each frame with a hypothesis (a frame whose
+    /// hypotheses all failed a test fails);
     /// at5: the top five of each frame, pooled; all: every hypothesis.
     pub success: BTreeMap<String, Rate>,
     pub outcomes: BTreeMap<String, usize>,
@@ -236,6 +239,9 @@ fn precision(rows: &[&CandidateRow]) -> BTreeMap<String, Rate> {
 pub fn summarize(suite: &Suite, results: &[SceneResult], crashed: Vec<String>) -> Summary {
     let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
     let frames = results.len();
+    // success@1 over the frames that produced a hypothesis: the frames that
+    // candidates.csv knows about, so ablate and sweep recompute the same number.
+    let acting = results.iter().filter(|s| !s.rows.is_empty()).count();
     let top1 = results
         .iter()
         .filter(|s| s.rows.iter().any(|r| r.rank == Some(1) && r.success == 1))
@@ -301,11 +307,12 @@ pub fn summarize(suite: &Suite, results: &[SceneResult], crashed: Vec<String>) -
         suite: suite.name.clone(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         scenes: frames,
+        frames_without_hypotheses: frames - acting,
         crashed,
         candidates: rows.len(),
         precision: precision(&rows),
         success: BTreeMap::from([
-            ("at1".to_string(), wilson(top1 as u64, frames as u64)),
+            ("at1".to_string(), wilson(top1 as u64, acting as u64)),
             ("at5".to_string(), rate(&top5, |r| r.success == 1)),
             ("all".to_string(), rate(&rows, |r| r.success == 1)),
         ]),

@@ -1,0 +1,133 @@
+//! Ablation and weight sweep from a small hand-written candidates.csv, against
+//! numbers worked out by hand (weights 1/3 each, c_z normalised over each
+//! frame's survivors with a 5 cm floor).
+
+use edgegrasp::eval::experiments::{self, Weights};
+use std::process::Command;
+
+// Frame 0: c0 and c1 pass everything; c2 fails the parallel test, c3 the occlusion test.
+// Frame 1: c0 passes everything; c1 fails both.
+const CSV: &str = "scene,object,candidate,stage,pass_parallel,pass_occlusion,rank,cost,a_b,a_axis,c_z,width,label,label_reason,outcome,success,trial_ms
+0,box,0,3,1,1,1,0.1667,0.0,0.5,0.50,0.05,1,,slipped,0,2000
+0,box,1,3,1,1,2,0.2333,0.2,0.0,0.60,0.05,1,,success,1,2000
+0,box,2,1,0,1,,,,,0.55,0.05,0,collision,success,1,2000
+0,box,3,2,1,0,,0.3333,0.0,0.0,0.70,0.05,0,not_antipodal,slipped,0,2000
+1,cup,0,3,1,1,1,0.0667,0.1,0.1,0.40,0.05,0,not_antipodal,no_contact,0,1500
+1,cup,1,1,0,0,,,0.0,0.0,0.45,0.05,1,,success,1,2000
+";
+
+fn rows() -> Vec<edgegrasp::eval::run::CandidateRow> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("candidates.csv");
+    std::fs::write(&path, CSV).unwrap();
+    experiments::read_candidates(&path).unwrap()
+}
+
+const THIRDS: Weights = Weights {
+    w1: 1.0 / 3.0,
+    w2: 1.0 / 3.0,
+    w3: 1.0 / 3.0,
+};
+
+#[test]
+fn ablation_matches_the_hand_computation() {
+    let table = experiments::ablate(&rows(), THIRDS, 0.05);
+    let got: Vec<(&str, u64, u64, f64)> = table
+        .iter()
+        .map(|r| {
+            (
+                r.stages.as_str(),
+                (r.precision.rate * r.precision.n as f64).round() as u64,
+                r.precision.n,
+                r.success_at1.rate,
+            )
+        })
+        .collect();
+    // gap: 3 true of 6; +parallel: c0, c1 (f0) true, c3, c0 (f1) not: 2 of 4;
+    // +occlusion: c0, c1 true, c2, c0 (f1) not: 2 of 4; all three: 2 of 3.
+    // success@1: in frame 0 c0 ranks first everywhere (cost 1/6 against 0.233 and
+    // 1/3, or 1/6 against 0.4), and it slipped; frame 1's c0 found nothing: 0 of 2.
+    assert_eq!(
+        got,
+        vec![
+            ("gap", 3, 6, 0.0),
+            ("gap+parallel", 2, 4, 0.0),
+            ("gap+occlusion", 2, 4, 0.0),
+            ("gap+parallel+occlusion", 2, 3, 0.0)
+        ]
+    );
+    assert!(table.iter().all(|r| r.success_at1.n == 2));
+}
+
+#[test]
+fn sweep_finds_the_weights_that_pick_the_handle_that_lifts() {
+    let rows = rows();
+    let sweep = experiments::sweep(&rows, 11, 0.05);
+    assert_eq!(sweep.len(), 66);
+    // Frame 0's c1 (the one that lifts) wins only when 0.5 w2 > 0.2 w1 + w3;
+    // the first such grid point (w1 ascending, then w2) is (0, 0.7, 0.3).
+    let best = experiments::best(&sweep).unwrap();
+    assert!(
+        (best.w1 - 0.0).abs() < 1e-12
+            && (best.w2 - 0.7).abs() < 1e-12
+            && (best.w3 - 0.3).abs() < 1e-9,
+        "{best:?}"
+    );
+    assert_eq!((best.at1.rate, best.at1.n), (0.5, 2));
+    // success@5 pools every valid handle: 1 of 3, whatever the weights.
+    assert!(
+        sweep
+            .iter()
+            .all(|p| (p.at5.rate - 1.0 / 3.0).abs() < 1e-12 && p.at5.n == 3)
+    );
+    let at = |w1: f64, w2: f64| {
+        sweep
+            .iter()
+            .find(|p| (p.w1 - w1).abs() < 1e-9 && (p.w2 - w2).abs() < 1e-9)
+            .unwrap()
+            .at1
+            .rate
+    };
+    assert_eq!(
+        (at(1.0, 0.0), at(0.0, 1.0), at(0.0, 0.0), at(0.0, 0.6)),
+        (0.0, 0.5, 0.0, 0.0)
+    );
+}
+
+#[test]
+fn cli_writes_ablation_and_sweep_files() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("candidates.csv"), CSV).unwrap();
+    for args in [
+        vec!["ablate", "--run"],
+        vec!["sweep", "--steps", "11", "--run"],
+    ] {
+        let mut a = args.clone();
+        a.push(dir.path().to_str().unwrap());
+        let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+            .args(&a)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for f in ["ablation.csv", "ablation.md", "sweep.csv", "sweep.png"] {
+        assert!(dir.path().join(f).exists(), "{f} missing");
+    }
+    let sweep_csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    assert_eq!(sweep_csv.lines().count(), 67);
+    // A corrupt candidates.csv: exit 2, naming the file.
+    std::fs::write(dir.path().join("candidates.csv"), "scene,object\n1,2\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(["ablate", "--run", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(2) && err.contains("candidates.csv"),
+        "{err}"
+    );
+}
