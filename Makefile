@@ -14,18 +14,19 @@ test: deps
 	$(CARGO) clippy --all-targets -- -D warnings
 	$(CARGO) test --all-targets
 
-# Until the nightly gate lands, the main job is the evaluation of the nightly
-# suite (every stage-1 hypothesis labelled and executed) with a contact sheet
-# of its scenes, and one scene taken through render and detect with pictures.
+# The nightly regression run: the nightly suite evaluated (every stage-1
+# hypothesis labelled and executed) and compared with results/baseline.json;
+# exit 1 on a significant drop or a crashed scene. Also a contact sheet of the
+# suite's scenes, and one scene with the detector's pictures.
 nightly: deps
 	$(CARGO) build --release
 	./target/release/edgegrasp info
 	./target/release/edgegrasp scene --suite scenes/nightly.toml --preview $(OUT)/preview.png --count 24
-	./target/release/edgegrasp eval --suite scenes/nightly.toml --out $(OUT)
 	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 12 --out $(OUT)/scene_12
 	./target/release/edgegrasp render --scene $(OUT)/scene_12/scene.json --out $(OUT)/scene_12/frame
 	./target/release/edgegrasp detect --color $(OUT)/scene_12/frame/color.png --depth $(OUT)/scene_12/frame/depth.png \
 	  --camera $(OUT)/scene_12/frame/camera.json --out $(OUT)/scene_12/detection --debug $(OUT)/scene_12/detection/debug
+	./target/release/edgegrasp nightly --baseline results/baseline.json --out $(OUT)
 
 bench: deps
 	MUJOCO_GL=egl $(CARGO) bench --bench render

@@ -1,5 +1,6 @@
-//! The library's error type. `main` maps each kind to an exit code: input
-//! problems are 2, the environment (no GL, MuJoCo failing) is 3.
+//! The library's error type. `main` maps each kind to an exit code: a
+//! regression found by the nightly gate is 1, input problems are 2, the
+//! environment (no GL, MuJoCo failing) is 3.
 
 use std::path::{Path, PathBuf};
 
@@ -18,6 +19,9 @@ pub enum Error {
     /// No off-screen OpenGL context could be made.
     #[error("off-screen OpenGL: {0}")]
     Gl(String),
+    /// The nightly gate found a significant drop (or a crashed scene).
+    #[error("{0}")]
+    Regression(String),
     /// Writing results failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -45,6 +49,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
+            Error::Regression(_) => 1,
             Error::MuJoCo(_) | Error::Gl(_) | Error::Io { .. } => 3,
         }
     }

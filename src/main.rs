@@ -98,6 +98,22 @@ enum Command {
         #[arg(long, default_value_t = 11)]
         steps: usize,
     },
+    /// Nightly regression gate: eval the nightly suite and compare with a baseline
+    /// (exit 1 on a significant drop or a crashed scene).
+    Nightly {
+        /// Baseline summary (a summary.json).
+        #[arg(long, default_value = "results/baseline.json")]
+        baseline: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Suite to run.
+        #[arg(long, default_value = "scenes/nightly.toml")]
+        suite: PathBuf,
+        /// Write this run's summary as the new baseline instead of comparing.
+        #[arg(long)]
+        write_baseline: bool,
+    },
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
 }
@@ -132,6 +148,74 @@ struct DetectArgs {
     /// Also write the paper's Fig. 4 panels into this folder.
     #[arg(long)]
     debug: Option<PathBuf>,
+}
+
+fn nightly(
+    baseline: &std::path::Path,
+    out: &std::path::Path,
+    suite: &std::path::Path,
+    write: bool,
+) -> Result<()> {
+    use edgegrasp::eval::{nightly, run};
+    let suite_def = edgegrasp::scene::Suite::from_file(suite)?;
+    // Read the baseline first: a bad one should not cost a whole run.
+    let base: Option<run::Summary> = if write {
+        None
+    } else {
+        let text = std::fs::read_to_string(baseline)
+            .map_err(|e| Error::input(baseline, format!("cannot read: {e}")))?;
+        Some(
+            serde_json::from_str(&text)
+                .map_err(|e| Error::input(baseline, format!("not a summary: {e}")))?,
+        )
+    };
+    let (summary, _) = run::evaluate(&suite_def, &run::EvalConfig::default(), out)?;
+    let Some(base) = base else {
+        let dir = baseline
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        let name = baseline
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("baseline.json");
+        let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
+        json.push(b'\n');
+        edgegrasp::sensor::frame::write_files_atomically(dir, &[(name, json)])?;
+        println!(
+            "wrote baseline {} ({} scenes, {} candidates)",
+            baseline.display(),
+            summary.scenes,
+            summary.candidates
+        );
+        return Ok(());
+    };
+    let rows = nightly::compare(&base, &summary);
+    let md = nightly::markdown(&rows, &summary.crashed);
+    print!("{md}");
+    edgegrasp::sensor::frame::write_files_atomically(out, &[("comparison.md", md.into_bytes())])?;
+    let regressed: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.regressed)
+        .map(|r| r.metric.as_str())
+        .collect();
+    if !regressed.is_empty() || !summary.crashed.is_empty() {
+        return Err(Error::Regression(format!(
+            "regression in {}{}",
+            if regressed.is_empty() {
+                "none of the metrics".to_string()
+            } else {
+                regressed.join(", ")
+            },
+            if summary.crashed.is_empty() {
+                String::new()
+            } else {
+                format!("; {} scenes crashed", summary.crashed.len())
+            }
+        )));
+    }
+    println!("no significant regression against {}", baseline.display());
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -193,6 +277,12 @@ fn run(cli: Cli) -> Result<()> {
         } => scene(&suite, index, out, preview, count),
         Command::Detect(args) => detect(args),
         Command::Ablate { run } => ablate(&run),
+        Command::Nightly {
+            baseline,
+            out,
+            suite,
+            write_baseline,
+        } => nightly(&baseline, &out, &suite, write_baseline),
         Command::Sweep { run, steps } => sweep(&run, steps),
         Command::Eval {
             suite,

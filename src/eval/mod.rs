@@ -5,4 +5,5 @@ pub mod experiments;
 pub mod grasp;
 pub mod label;
 pub mod metrics;
+pub mod nightly;
 pub mod run;

@@ -1,0 +1,82 @@
+//! The nightly gate on the smoke suite: against its own fresh baseline it
+//! passes; against a baseline 20 points higher on a metric with plenty of
+//! samples it fails and names the metric; 20 points higher on a metric with
+//! only three samples it passes, because that drop is not significant.
+
+use std::process::Command;
+
+fn nightly(
+    baseline: &std::path::Path,
+    out: &std::path::Path,
+    write: bool,
+) -> (i32, String, String) {
+    let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
+    let mut args = vec![
+        "nightly",
+        "--suite",
+        suite,
+        "--baseline",
+        baseline.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    if write {
+        args.push("--write-baseline");
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(&args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+#[test]
+fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("baseline.json");
+    let (code, _, err) = nightly(&base, &dir.path().join("first"), true);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = nightly(&base, &dir.path().join("same"), false);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("| precision.stage1 |") && dir.path().join("same/comparison.md").exists());
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
+    let raised = |group: &str, metric: &str, n: Option<u64>| {
+        let mut s = summary.clone();
+        let r = &mut s[group][metric];
+        r["rate"] = serde_json::json!((r["rate"].as_f64().unwrap() + 0.2).min(1.0));
+        if let Some(n) = n {
+            r["n"] = serde_json::json!(n);
+        }
+        let path = dir.path().join(format!("{group}_{metric}.json"));
+        std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
+        path
+    };
+    // Precision over all stage-1 hypotheses, as if measured on 1000 of them.
+    let (code, out, err) = nightly(
+        &raised("precision", "stage1", Some(1000)),
+        &dir.path().join("drop"),
+        false,
+    );
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        err.contains("precision.stage1") && out.contains("REGRESSION"),
+        "{out}{err}"
+    );
+    // success@1 has one sample per frame: three here.
+    assert_eq!(summary["success"]["at1"]["n"], 3);
+    let (code, out, err) = nightly(
+        &raised("success", "at1", None),
+        &dir.path().join("noise"),
+        false,
+    );
+    assert_eq!(
+        code, 0,
+        "a 20-point drop on 3 samples is not significant: {out}{err}"
+    );
+}
