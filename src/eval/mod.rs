@@ -6,4 +6,5 @@ pub mod grasp;
 pub mod label;
 pub mod metrics;
 pub mod nightly;
+pub mod report;
 pub mod run;

@@ -78,7 +78,12 @@ pub struct SceneResult {
     pub trial_wall_ms: Vec<f64>,
     /// The per-frame cap was hit.
     pub capped: bool,
+    /// Pictures for a person to look at (first scenes only): (file name, PNG).
+    pub pictures: Vec<(String, Vec<u8>)>,
 }
+
+/// How many scenes of a run keep their colour image and detection overlay.
+pub const PICTURED_SCENES: usize = 4;
 
 /// Generates, renders, detects, labels and executes one scene.
 pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Result<SceneResult> {
@@ -90,6 +95,13 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     let t = Instant::now();
     let detection = detector.detect(&view.noisy);
     let detect_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut pictures = Vec::new();
+    if index < PICTURED_SCENES {
+        let color = crate::sensor::canvas::Canvas::from_frame(&view.noisy).png()?;
+        let overlay = crate::detector::overlay::overlay(&view.noisy, &detection).png()?;
+        pictures.push((format!("scene_{index}_color.png"), color));
+        pictures.push((format!("scene_{index}_overlay.png"), overlay));
+    }
     let model = Model::from_xml_str(&scene.mjcf())?;
     let world_from_camera = view
         .clean
@@ -170,6 +182,7 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
         detect_ms,
         trial_wall_ms,
         capped,
+        pictures,
     })
 }
 
@@ -363,9 +376,19 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig, out: &Path) -> Result<(Summa
         .map_err(|e| Error::Usage(format!("CSV: {e}")))?;
     let summary = summarize(suite, &results, crashed);
     let json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
+    let report = super::report::report_md(&summary).into_bytes();
+    let pictures: Vec<(&str, Vec<u8>)> = results
+        .iter()
+        .flat_map(|s| s.pictures.iter().map(|(n, png)| (n.as_str(), png.clone())))
+        .collect();
+    crate::sensor::frame::write_files_atomically(&out.join("scenes"), &pictures)?;
     let files = crate::sensor::frame::write_files_atomically(
         out,
-        &[("candidates.csv", csv), ("summary.json", json)],
+        &[
+            ("candidates.csv", csv),
+            ("summary.json", json),
+            ("report.md", report),
+        ],
     )?;
     Ok((summary, files))
 }

@@ -1,0 +1,114 @@
+//! `report.md`: the paper's Table 1 (per object) and Table 2 (by stage) with
+//! this run's numbers and intervals beside the paper's, and the outcomes.
+
+use super::metrics::Rate;
+use super::run::Summary;
+
+/// The paper's Table 1: precision (%) per object after the first stage, after
+/// the parallel-line test, and overall; keyed by our analogue's name.
+pub const PAPER_TABLE_1: [(&str, &str, [u32; 3]); 10] = [
+    ("toothpaste_box", "Toothpaste", [86, 94, 96]),
+    ("cup_with_handle", "Cup", [85, 90, 91]),
+    ("soap_bar", "Dove Soap", [88, 94, 96]),
+    ("glue_bottle", "Fevicol", [86, 94, 95]),
+    ("battery", "Battery", [88, 93, 95]),
+    ("binder_clip", "Clips", [75, 83, 86]),
+    ("cleaning_brush", "CleaningBrush", [94, 96, 100]),
+    ("bottle_brush", "SproutBrush", [80, 90, 92]),
+    ("coffee_jar", "Devi Coffee", [82, 92, 95]),
+    ("tissue_pack", "Tissue Paper", [86, 93, 95]),
+];
+/// Table 1's total row, and Table 2's clutter figures (first stage, overall).
+pub const PAPER_TOTAL: [u32; 3] = [85, 92, 94];
+pub const PAPER_CLUTTER: [u32; 2] = [82, 93];
+
+fn pct(r: Option<&Rate>) -> String {
+    r.map_or("-".into(), |r| {
+        format!(
+            "{:.1} % [{:.1}, {:.1}] n={}",
+            100.0 * r.rate,
+            100.0 * r.lo,
+            100.0 * r.hi,
+            r.n
+        )
+    })
+}
+
+pub fn report_md(s: &Summary) -> String {
+    let mut md = format!(
+        "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}.\n\
+         Precision = analytic labels (true shapes); success = MuJoCo trials. Intervals: Wilson 95 %.\n\n",
+        s.suite, s.scenes, s.frames_without_hypotheses, s.candidates, s.version
+    );
+    md.push_str("## Precision by stage (the paper's Table 2)\n\n| stage | this run | paper, single objects | paper, clutter |\n|---|---|---|---|\n");
+    let rows = [
+        (
+            "hypotheses (stage 1: gap)",
+            "stage1",
+            Some(PAPER_TOTAL[0]),
+            Some(PAPER_CLUTTER[0]),
+        ),
+        (
+            "after parallel lines (stage 2)",
+            "stage2",
+            Some(PAPER_TOTAL[1]),
+            None,
+        ),
+        (
+            "overall (stage 3: occlusion)",
+            "stage3",
+            Some(PAPER_TOTAL[2]),
+            Some(PAPER_CLUTTER[1]),
+        ),
+    ];
+    for (name, key, single, clutter) in rows {
+        let show = |v: Option<u32>| v.map_or("-".into(), |v| format!("{v} %"));
+        md.push_str(&format!(
+            "| {name} | {} | {} | {} |\n",
+            pct(s.precision.get(key)),
+            show(single),
+            show(clutter)
+        ));
+    }
+    if !s.per_object.is_empty() {
+        md.push_str("\n## Precision per object, single-object scenes (the paper's Table 1)\n\n| object (paper's) | first stage | after parallel | overall | paper |\n|---|---|---|---|---|\n");
+        for (name, table) in &s.per_object {
+            let paper = PAPER_TABLE_1.iter().find(|p| p.0 == name);
+            md.push_str(&format!(
+                "| {name} ({}) | {} | {} | {} | {} |\n",
+                paper.map_or("-", |p| p.1),
+                pct(table.get("stage1")),
+                pct(table.get("stage2")),
+                pct(table.get("stage3")),
+                paper.map_or("-".into(), |p| format!(
+                    "{} / {} / {} %",
+                    p.2[0], p.2[1], p.2[2]
+                ))
+            ));
+        }
+    }
+    md.push_str("\n## Success in physics\n\n| metric | this run |\n|---|---|\n");
+    for (key, what) in [
+        ("at1", "success@1 (top-ranked handle of each frame)"),
+        ("at5", "success@5 (top five, pooled)"),
+        ("all", "every hypothesis"),
+    ] {
+        md.push_str(&format!("| {what} | {} |\n", pct(s.success.get(key))));
+    }
+    md.push_str("\nThe paper reports a success rate of about 95 % (real robot, its own objects).\n\n## Trial outcomes\n\n| outcome | trials | share |\n|---|---|---|\n");
+    let total: usize = s.outcomes.values().sum();
+    for (k, v) in &s.outcomes {
+        md.push_str(&format!(
+            "| {k} | {v} | {:.1} % |\n",
+            100.0 * *v as f64 / total.max(1) as f64
+        ));
+    }
+    md.push_str("\n## Timing (ms, wall)\n\n| step | median | p95 |\n|---|---|---|\n");
+    for (k, t) in &s.timing_ms {
+        md.push_str(&format!("| {k} | {:.1} | {:.1} |\n", t.median, t.p95));
+    }
+    for c in &s.crashed {
+        md.push_str(&format!("\ncrashed: {c}\n"));
+    }
+    md
+}
