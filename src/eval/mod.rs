@@ -6,5 +6,6 @@ pub mod grasp;
 pub mod label;
 pub mod metrics;
 pub mod nightly;
+pub mod plots;
 pub mod report;
 pub mod run;

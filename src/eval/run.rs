@@ -382,6 +382,17 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig, out: &Path) -> Result<(Summa
         .flat_map(|s| s.pictures.iter().map(|(n, png)| (n.as_str(), png.clone())))
         .collect();
     crate::sensor::frame::write_files_atomically(&out.join("scenes"), &pictures)?;
+    let all_rows: Vec<CandidateRow> = results
+        .iter()
+        .flat_map(|s| s.rows.iter().cloned())
+        .collect();
+    crate::sensor::frame::write_files_atomically(
+        &out.join("plots"),
+        &[
+            ("stages.png", super::plots::stages_plot(&all_rows)?),
+            ("outcomes.png", super::plots::outcomes_plot(&all_rows)?),
+        ],
+    )?;
     let files = crate::sensor::frame::write_files_atomically(
         out,
         &[

@@ -1,0 +1,211 @@
+//! `plots/`: precision and success after each stage with their intervals, and
+//! the trial outcomes of each stage's survivors as stacked bars.
+
+use super::metrics::wilson;
+use super::run::CandidateRow;
+use crate::error::{Error, Result};
+use plotters::prelude::*;
+use std::sync::Once;
+
+const W: u32 = 800;
+const H: u32 = 500;
+
+fn font() {
+    static REGISTER: Once = Once::new();
+    REGISTER.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        assert!(
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok(),
+            "the bundled font parses"
+        );
+    });
+}
+
+fn err<E: std::fmt::Display>(e: E) -> Error {
+    Error::Usage(format!("plot: {e}"))
+}
+
+fn png(buf: &[u8]) -> Result<Vec<u8>> {
+    crate::sensor::frame::encode_rgb_png(buf, W, H)
+}
+
+fn survivors(rows: &[CandidateRow], stage: u8) -> Vec<&CandidateRow> {
+    rows.iter().filter(|r| r.stage >= stage).collect()
+}
+
+/// Precision (labels) and success (trials) of the hypotheses that passed each stage.
+pub fn stages_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
+    font();
+    let mut buf = vec![0u8; (3 * W * H) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Precision and success after each stage (Wilson 95 %)",
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0f64..3.0, 0.0f64..100.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("%")
+            .draw()
+            .map_err(err)?;
+        let names = ["1: gap", "2: + parallel", "3: + occlusion"];
+        for (k, name) in names.iter().enumerate() {
+            let kept = survivors(rows, k as u8 + 1);
+            let n = kept.len() as u64;
+            let bars = [
+                (
+                    wilson(kept.iter().filter(|r| r.label == 1).count() as u64, n),
+                    BLUE,
+                    -0.2,
+                ),
+                (
+                    wilson(kept.iter().filter(|r| r.success == 1).count() as u64, n),
+                    RED,
+                    0.2,
+                ),
+            ];
+            for (rate, colour, dx) in bars {
+                let x = k as f64 + 0.5 + dx;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x - 0.17, 0.0), (x + 0.17, 100.0 * rate.rate)],
+                        colour.mix(0.6).filled(),
+                    )))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(ErrorBar::new_vertical(
+                        x,
+                        100.0 * rate.lo,
+                        100.0 * rate.rate,
+                        100.0 * rate.hi,
+                        BLACK.stroke_width(2),
+                        12,
+                    )))
+                    .map_err(err)?;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{name} (n = {n})"),
+                    (k as f64 + 0.12, -4.0),
+                    ("sans-serif", 16),
+                )))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series([
+                Rectangle::new([(2.2, 95.0), (2.3, 99.0)], BLUE.mix(0.6).filled()),
+                Rectangle::new([(2.2, 88.0), (2.3, 92.0)], RED.mix(0.6).filled()),
+            ])
+            .map_err(err)?;
+        chart
+            .draw_series([
+                Text::new(
+                    "precision (analytic label)",
+                    (2.33, 99.0),
+                    ("sans-serif", 15),
+                ),
+                Text::new("success (physics trial)", (2.33, 92.0), ("sans-serif", 15)),
+            ])
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    png(&buf)
+}
+
+/// Trial outcomes of each stage's survivors, stacked (share of the survivors).
+pub fn outcomes_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
+    use super::super::sim::trial::Outcome::*;
+    font();
+    let classes = [
+        (Success, "success", RGBColor(60, 170, 80)),
+        (Slipped, "slipped", RGBColor(240, 170, 40)),
+        (NoContact, "no_contact", RGBColor(150, 150, 150)),
+        (
+            ApproachCollision,
+            "approach_collision",
+            RGBColor(200, 80, 60),
+        ),
+        (
+            PregraspCollision,
+            "pregrasp_collision",
+            RGBColor(120, 40, 120),
+        ),
+        (WrongObject, "wrong_object", RGBColor(60, 120, 200)),
+        (Unstable, "unstable", RGBColor(0, 0, 0)),
+    ];
+    let mut buf = vec![0u8; (3 * W * H) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Trial outcomes of each stage's survivors",
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0f64..4.2, 0.0f64..100.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("% of the stage's hypotheses")
+            .draw()
+            .map_err(err)?;
+        for (k, name) in ["1: gap", "2: + parallel", "3: + occlusion"]
+            .iter()
+            .enumerate()
+        {
+            let kept = survivors(rows, k as u8 + 1);
+            let n = kept.len().max(1) as f64;
+            let mut base = 0.0;
+            for (class, _, colour) in &classes {
+                let share = 100.0 * kept.iter().filter(|r| r.outcome == *class).count() as f64 / n;
+                let x = k as f64 + 0.5;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x - 0.3, base), (x + 0.3, base + share)],
+                        colour.filled(),
+                    )))
+                    .map_err(err)?;
+                base += share;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{name} (n = {})", kept.len()),
+                    (k as f64 + 0.15, -4.0),
+                    ("sans-serif", 16),
+                )))
+                .map_err(err)?;
+        }
+        for (i, (_, label, colour)) in classes.iter().enumerate() {
+            let y = 96.0 - 6.0 * i as f64;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(3.15, y - 3.0), (3.25, y + 1.0)],
+                    colour.filled(),
+                )))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label.to_string(),
+                    (3.3, y + 1.5),
+                    ("sans-serif", 14),
+                )))
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    png(&buf)
+}
