@@ -1,19 +1,20 @@
-//! Physics trials end the way the physics says. A box on the table gripped
+//! Physics trials end the way the physics says, and the analytic labels agree. A box on the table gripped
 //! across its short side comes up (success); the same grasp 5 cm beyond the
 //! box closes on air (no_contact); a hand brought up through the table is in
 //! collision at the pre-grasp (pregrasp_collision); a heavy, slippery box
 //! slides out of the fingers (slipped). Same inputs, same outcome.
 
+use edgegrasp::eval::label::{LabelFailure, label};
 use edgegrasp::geometry::collision::Primitive;
 use edgegrasp::gripper::GripperModel;
 use edgegrasp::scene::objects::{ObjectDef, Part};
-use edgegrasp::scene::{SceneCamera, SceneObject, Support, mjcf};
+use edgegrasp::scene::{Mode, Scene, SceneCamera, SceneObject, SettleReport, Support};
 use edgegrasp::sim::mujoco::{Data, Model};
 use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
 
 const HALF: [f64; 3] = [0.06, 0.025, 0.02];
 
-fn box_scene(mass: f64) -> String {
+fn box_scene(mass: f64) -> Scene {
     let def = ObjectDef {
         name: "box".into(),
         parts: vec![Part {
@@ -26,27 +27,35 @@ fn box_scene(mass: f64) -> String {
         friction: 0.8,
         rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
     };
-    let obj = SceneObject {
-        body: "obj_0".into(),
-        def,
-        pos: [0.0, 0.0, HALF[2]],
-        quat: [1.0, 0.0, 0.0, 0.0],
-    };
-    let camera = SceneCamera {
-        preset: "kinect_v1".into(),
-        pos: [0.0, 0.0, 0.6],
-        xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        fovy_deg: 49.1,
-        width: 64,
-        height: 48,
-    };
-    mjcf::scene_mjcf(
-        &Support::Table,
-        &[obj],
-        None,
-        &camera,
-        &GripperModel::franka_hand(),
-    )
+    Scene {
+        suite: "test".into(),
+        index: 0,
+        seed: 0,
+        mode: Mode::Single,
+        support: Support::Table,
+        objects: vec![SceneObject {
+            body: "obj_0".into(),
+            def,
+            pos: [0.0, 0.0, HALF[2]],
+            quat: [1.0, 0.0, 0.0, 0.0],
+        }],
+        removed: vec![],
+        camera: SceneCamera {
+            preset: "kinect_v1".into(),
+            pos: [0.05, -0.15, 0.6],
+            xyaxes: [1.0, 0.0, 0.0, 0.0, 0.97, 0.243],
+            fovy_deg: 49.134,
+            width: 640,
+            height: 480,
+        },
+        noise: Default::default(),
+        gripper: GripperModel::franka_hand(),
+        settle: SettleReport {
+            simulated_s: 0.0,
+            max_speed: 0.0,
+            at_rest: true,
+        },
+    }
 }
 
 fn trial(xml: &str, tip: [f64; 3], approach: [f64; 3]) -> Outcome {
@@ -74,14 +83,18 @@ const TIP: [f64; 3] = [0.0, 0.0, 2.0 * HALF[2] - 0.025];
 
 #[test]
 fn box_gripped_across_its_short_side_comes_up() {
-    let xml = box_scene(0.15);
-    let model = Model::from_xml_str(&xml).unwrap();
+    let scene = box_scene(0.15);
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
     let mut data = Data::new(&model).unwrap();
     let grasp = Grasp {
         tip: TIP,
         approach: DOWN,
         closing: [0.0, 1.0, 0.0],
     };
+    assert!(
+        label(&scene, &grasp, 0.5).label,
+        "a true handle by the label too"
+    );
     let r = run_trial(
         &mut data,
         &GripperModel::franka_hand(),
@@ -113,13 +126,28 @@ fn box_gripped_across_its_short_side_comes_up() {
 #[test]
 fn grasp_five_centimetres_beyond_the_box_closes_on_nothing() {
     let off = [HALF[0] + 0.05, 0.0, TIP[2]];
-    assert_eq!(trial(&box_scene(0.15), off, DOWN), Outcome::NoContact);
+    let scene = box_scene(0.15);
+    assert_eq!(trial(&scene.mjcf(), off, DOWN), Outcome::NoContact);
+    let l = label(
+        &scene,
+        &Grasp {
+            tip: off,
+            approach: DOWN,
+            closing: [0.0, 1.0, 0.0],
+        },
+        0.5,
+    );
+    assert_eq!((l.label, l.failure), (false, Some(LabelFailure::NoContact)));
 }
 
 #[test]
 fn hand_coming_up_through_the_table_collides_at_the_pregrasp() {
     assert_eq!(
-        trial(&box_scene(0.15), [0.0, 0.0, HALF[2]], [0.0, 0.0, 1.0]),
+        trial(
+            &box_scene(0.15).mjcf(),
+            [0.0, 0.0, HALF[2]],
+            [0.0, 0.0, 1.0]
+        ),
         Outcome::PregraspCollision
     );
 }
@@ -128,7 +156,7 @@ fn hand_coming_up_through_the_table_collides_at_the_pregrasp() {
 fn heavy_slippery_box_slips_out_of_the_fingers() {
     // 5 kg at friction 0.05 (given priority, so it wins over the pads'):
     // 2 x 70 N x 0.05 = 7 N of friction against 49 N of weight.
-    let xml = box_scene(5.0).replace(
+    let xml = box_scene(5.0).mjcf().replace(
         r#"friction="0.8 0.01 0.0002" condim="6""#,
         r#"friction="0.05 0.001 0.0001" condim="6" priority="2""#,
     );
@@ -141,10 +169,8 @@ fn heavy_slippery_box_slips_out_of_the_fingers() {
 fn detectors_top_handle_on_a_box_lifts_it() {
     use edgegrasp::detector::{Detector, DetectorConfig};
     use edgegrasp::sim::mujoco::{RenderOptions, Renderer};
-    let xml = box_scene(0.15).replace(
-        r#"<camera name="camera" pos="0 0 0.6" xyaxes="1 0 0 0 1 0" fovy="49.1"/>"#,
-        r#"<camera name="camera" pos="0.05 -0.15 0.6" xyaxes="1 0 0 0 0.97 0.243" fovy="49.134"/>"#,
-    ).replace(r#"offwidth="64" offheight="48""#, r#"offwidth="640" offheight="480""#);
+    let scene = box_scene(0.15);
+    let xml = scene.mjcf();
     let model = Model::from_xml_str(&xml).unwrap();
     let mut data = Data::new(&model).unwrap();
     let mut renderer = Renderer::new(&model).unwrap();
@@ -160,6 +186,11 @@ fn detectors_top_handle_on_a_box_lifts_it() {
         top,
         &view.frame.world_from_camera.unwrap(),
         &hand,
+    );
+    assert!(
+        label(&scene, &grasp, 0.5).label,
+        "the top handle is a true handle: {:?}",
+        label(&scene, &grasp, 0.5)
     );
     let r = run_trial(&mut data, &hand, &grasp, "obj_0", &TrialConfig::default()).unwrap();
     assert_eq!(r.outcome, Outcome::Success, "{r:?} for {grasp:?}");

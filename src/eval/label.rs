@@ -2,8 +2,8 @@
 //! handle"), from the true shapes of the settled scene: (1) the open hand at
 //! the grasp pose intersects nothing; (2) closing along a, both fingers meet
 //! the same object; (3) the contacts are antipodal: each contact normal lies
-//! within atan(mu) of the line between the contacts. A false label records
-//! the first test that failed.
+//! within atan(mu) of the line of the squeeze (the closing axis, along which
+//! parallel jaws push). A false label records the first test that failed.
 
 use crate::geometry::collision::{Compound, Obstacle};
 use crate::gripper::GripperModel;
@@ -132,9 +132,12 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         return fail(LabelFailure::DifferentObjects);
     }
     let width = plus.1 + minus.1;
-    // (3) Antipodal: outward normals along the line between the contacts, within the friction cone.
+    // (3) Antipodal: each outward normal within the friction cone about the line
+    // of the squeeze. Parallel jaws squeeze along the closing axis; where a pad
+    // lies flat on a face the "line between the contacts" is any pair of points
+    // of the two patches, so the closing axis is the well-defined line.
     let cone = mu.atan();
-    let axis = (plus.2 - minus.2).try_normalize(1e-9).unwrap_or(closing);
+    let axis = closing;
     let within = |n: Vector3<f64>, dir: Vector3<f64>| n.dot(&dir).clamp(-1.0, 1.0).acos() <= cone;
     if !(within(plus.3, axis) && within(minus.3, -axis)) {
         return Label {
