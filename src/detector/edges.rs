@@ -61,13 +61,7 @@ pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
                 continue;
             }
             let mut f = 0u8;
-            let neighbours = [
-                (u > 0).then(|| i - 1),
-                (u + 1 < w).then(|| i + 1),
-                (v > 0).then(|| i - w),
-                (v + 1 < h).then(|| i + w),
-            ];
-            for j in neighbours.into_iter().flatten() {
+            for j in crate::geometry::neighbours4(i, w, h) {
                 let zj = cloud.points[j].z;
                 if !zj.is_finite() {
                     f |= depth_edge::NAN_BOUNDARY;

@@ -84,15 +84,8 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
         stack.clear();
         stack.push(seed);
         while let Some(cur) = stack.pop() {
-            let (cu, cv) = (cur % w, cur / w);
             let (nc, zc) = (cloud.normals[cur], cloud.points[cur].z);
-            let neighbours = [
-                (cu > 0).then(|| cur - 1),
-                (cu + 1 < w).then(|| cur + 1),
-                (cv > 0).then(|| cur - w),
-                (cv + 1 < h).then(|| cur + w),
-            ];
-            for nb in neighbours.into_iter().flatten() {
+            for nb in crate::geometry::neighbours4(cur, w, h) {
                 if visited[nb]
                     || !cloud.has_normal(nb)
                     || !same_surface(zc, cloud.points[nb].z, config.discontinuity_ratio)
@@ -164,15 +157,8 @@ fn snap_to_planes(
         for _ in 0..config.normal_max_radius_px {
             let mut next = Vec::new();
             for &cur in &frontier {
-                let (cu, cv) = (cur % w, cur / w);
                 let zc = cloud.points[cur].z;
-                let neighbours = [
-                    (cu > 0).then(|| cur - 1),
-                    (cu + 1 < w).then(|| cur + 1),
-                    (cv > 0).then(|| cur - w),
-                    (cv + 1 < h).then(|| cur + w),
-                ];
-                for nb in neighbours.into_iter().flatten() {
+                for nb in crate::geometry::neighbours4(cur, w, h) {
                     let z = cloud.points[nb].z;
                     if labels[nb] == UNSEGMENTED
                         && z.is_finite()

@@ -7,6 +7,19 @@ pub mod line;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+/// The 4-neighbours of pixel `i` on a `w` x `h` grid (left, right, up, down).
+pub fn neighbours4(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (u, v) = (i % w, i / w);
+    [
+        (u > 0).then(|| i - 1),
+        (u + 1 < w).then(|| i + 1),
+        (v > 0).then(|| i - w),
+        (v + 1 < h).then(|| i + w),
+    ]
+    .into_iter()
+    .flatten()
+}
+
 /// The pose of a camera in OpenCV axes (x right, y down, z forward) from a
 /// MuJoCo camera frame (x right, y up, looking along -z): both flip y and z.
 pub fn world_from_camera_opencv(pos: [f64; 3], rot_row_major: [f64; 9]) -> Isometry3<f64> {
