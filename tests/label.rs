@@ -4,55 +4,23 @@
 //! a cylinder gripped 2 cm off its axis has contact normals 53 degrees off the
 //! closing line, outside the friction cone atan(0.5) = 26.6 degrees.
 
+mod common;
+
 use edgegrasp::eval::label::{LabelFailure, label};
 use edgegrasp::geometry::collision::Primitive;
-use edgegrasp::gripper::GripperModel;
-use edgegrasp::scene::objects::{ObjectDef, Part};
-use edgegrasp::scene::{Mode, Scene, SceneCamera, SceneObject, SettleReport, Support};
+use edgegrasp::scene::SceneCamera;
 use edgegrasp::sim::trial::Grasp;
 
-fn scene_with(shape: Primitive, z: f64) -> Scene {
-    let def = ObjectDef {
-        name: "thing".into(),
-        parts: vec![Part {
-            shape,
-            pos: [0.0; 3],
-            quat: [1.0, 0.0, 0.0, 0.0],
-            rgba: [0.8, 0.2, 0.1, 1.0],
-        }],
-        mass: 0.1,
-        friction: 0.8,
-        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+fn scene_with(shape: Primitive, z: f64) -> edgegrasp::scene::Scene {
+    let camera = SceneCamera {
+        preset: "kinect_v1".into(),
+        pos: [0.0, 0.0, 0.6],
+        xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        fovy_deg: 49.1,
+        width: 64,
+        height: 48,
     };
-    Scene {
-        suite: "test".into(),
-        index: 0,
-        seed: 0,
-        mode: Mode::Single,
-        support: Support::Table,
-        objects: vec![SceneObject {
-            body: "obj_0".into(),
-            def,
-            pos: [0.0, 0.0, z],
-            quat: [1.0, 0.0, 0.0, 0.0],
-        }],
-        removed: vec![],
-        camera: SceneCamera {
-            preset: "kinect_v1".into(),
-            pos: [0.0, 0.0, 0.6],
-            xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-            fovy_deg: 49.1,
-            width: 64,
-            height: 48,
-        },
-        noise: Default::default(),
-        gripper: GripperModel::franka_hand(),
-        settle: SettleReport {
-            simulated_s: 0.0,
-            max_speed: 0.0,
-            at_rest: true,
-        },
-    }
+    common::single_object_scene(shape, z, 0.1, camera)
 }
 
 const DOWN: [f64; 3] = [0.0, 0.0, -1.0];

@@ -4,58 +4,27 @@
 //! collision at the pre-grasp (pregrasp_collision); a heavy, slippery box
 //! slides out of the fingers (slipped). Same inputs, same outcome.
 
+mod common;
+
 use edgegrasp::eval::label::{LabelFailure, label};
 use edgegrasp::geometry::collision::Primitive;
 use edgegrasp::gripper::GripperModel;
-use edgegrasp::scene::objects::{ObjectDef, Part};
-use edgegrasp::scene::{Mode, Scene, SceneCamera, SceneObject, SettleReport, Support};
+use edgegrasp::scene::{Scene, SceneCamera};
 use edgegrasp::sim::mujoco::{Data, Model};
 use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
 
 const HALF: [f64; 3] = [0.06, 0.025, 0.02];
 
 fn box_scene(mass: f64) -> Scene {
-    let def = ObjectDef {
-        name: "box".into(),
-        parts: vec![Part {
-            shape: Primitive::Box { half: HALF },
-            pos: [0.0; 3],
-            quat: [1.0, 0.0, 0.0, 0.0],
-            rgba: [0.8, 0.2, 0.1, 1.0],
-        }],
-        mass,
-        friction: 0.8,
-        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+    let camera = SceneCamera {
+        preset: "kinect_v1".into(),
+        pos: [0.05, -0.15, 0.6],
+        xyaxes: [1.0, 0.0, 0.0, 0.0, 0.97, 0.243],
+        fovy_deg: 49.134,
+        width: 640,
+        height: 480,
     };
-    Scene {
-        suite: "test".into(),
-        index: 0,
-        seed: 0,
-        mode: Mode::Single,
-        support: Support::Table,
-        objects: vec![SceneObject {
-            body: "obj_0".into(),
-            def,
-            pos: [0.0, 0.0, HALF[2]],
-            quat: [1.0, 0.0, 0.0, 0.0],
-        }],
-        removed: vec![],
-        camera: SceneCamera {
-            preset: "kinect_v1".into(),
-            pos: [0.05, -0.15, 0.6],
-            xyaxes: [1.0, 0.0, 0.0, 0.0, 0.97, 0.243],
-            fovy_deg: 49.134,
-            width: 640,
-            height: 480,
-        },
-        noise: Default::default(),
-        gripper: GripperModel::franka_hand(),
-        settle: SettleReport {
-            simulated_s: 0.0,
-            max_speed: 0.0,
-            at_rest: true,
-        },
-    }
+    common::single_object_scene(Primitive::Box { half: HALF }, HALF[2], mass, camera)
 }
 
 fn trial(xml: &str, tip: [f64; 3], approach: [f64; 3]) -> Outcome {

@@ -176,3 +176,49 @@ impl Stages {
             .expect("a segment at the point")
     }
 }
+
+/// A scene of one object resting at height `z` on the table, seen by `camera`,
+/// with the Franka hand: for trial and label tests that need no generation.
+pub fn single_object_scene(
+    shape: edgegrasp::geometry::collision::Primitive,
+    z: f64,
+    mass: f64,
+    camera: edgegrasp::scene::SceneCamera,
+) -> edgegrasp::scene::Scene {
+    use edgegrasp::scene::objects::{ObjectDef, Part};
+    use edgegrasp::scene::{Mode, Scene, SceneObject, SettleReport, Support};
+    let def = ObjectDef {
+        name: "thing".into(),
+        parts: vec![Part {
+            shape,
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            rgba: [0.8, 0.2, 0.1, 1.0],
+        }],
+        mass,
+        friction: 0.8,
+        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+    };
+    Scene {
+        suite: "test".into(),
+        index: 0,
+        seed: 0,
+        mode: Mode::Single,
+        support: Support::Table,
+        objects: vec![SceneObject {
+            body: "obj_0".into(),
+            def,
+            pos: [0.0, 0.0, z],
+            quat: [1.0, 0.0, 0.0, 0.0],
+        }],
+        removed: vec![],
+        camera,
+        noise: Default::default(),
+        gripper: edgegrasp::gripper::GripperModel::franka_hand(),
+        settle: SettleReport {
+            simulated_s: 0.0,
+            max_speed: 0.0,
+            at_rest: true,
+        },
+    }
+}
