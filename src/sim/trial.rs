@@ -273,7 +273,9 @@ pub fn run_trial(
         if !step(data) {
             return Ok(result(data, Outcome::Unstable));
         }
-        touched_target |= pad_touches(data, target_body).iter().any(Option::is_some);
+        // The table (world body) is no object to slip from.
+        touched_target |=
+            target_body != 0 && pad_touches(data, target_body).iter().any(Option::is_some);
     }
     // Lift and hold.
     let here = start + approach * done;
