@@ -6,10 +6,9 @@
 //! parallel jaws push). A false label records the first test that failed.
 
 use crate::geometry::collision::{Compound, Obstacle};
-use crate::gripper::GripperModel;
 use crate::scene::Scene;
 use crate::sim::trial::Grasp;
-use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Why a grasp is no true handle.
@@ -37,18 +36,6 @@ pub struct Label {
     pub width: Option<f64>,
 }
 
-/// The hand's pose at a grasp: origin at the finger roots, z the approach, x the closing axis.
-fn hand_pose(grasp: &Grasp, hand: &GripperModel) -> Option<Isometry3<f64>> {
-    let z = Vector3::from(grasp.approach).try_normalize(1e-9)?;
-    let a = Vector3::from(grasp.closing);
-    let x = (a - z * a.dot(&z)).try_normalize(1e-9)?;
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-        Matrix3::from_columns(&[x, z.cross(&x), z]),
-    ));
-    let origin = Vector3::from(grasp.tip) - z * hand.finger_length;
-    Some(Isometry3::from_parts(Translation3::from(origin), rotation))
-}
-
 /// Labels `grasp` in `scene` with friction coefficient `mu`.
 pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
     let hand = &scene.gripper;
@@ -58,7 +45,7 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         object: None,
         width: None,
     };
-    let Some(pose) = hand_pose(grasp, hand) else {
+    let Some(pose) = grasp.hand_pose(hand.finger_length) else {
         return fail(LabelFailure::Collision);
     };
     let shapes: Vec<(String, Compound, Isometry3<f64>)> = scene

@@ -151,10 +151,7 @@ fn near_discontinuity(frame: &Frame, ratio: f64) -> Vec<bool> {
                 let zj = frame.depth[j] as f64;
                 !zj.is_finite() || (z - zj).abs() > ratio * z.min(zj)
             };
-            out[v * w + u] = (u > 0 && jump(v * w + u - 1))
-                || (u + 1 < w && jump(v * w + u + 1))
-                || (v > 0 && jump((v - 1) * w + u))
-                || (v + 1 < h && jump((v + 1) * w + u));
+            out[v * w + u] = crate::geometry::neighbours4(v * w + u, w, h).any(jump);
         }
     }
     out

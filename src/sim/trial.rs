@@ -8,7 +8,7 @@
 use super::mujoco::{Data, Model, ObjectKind};
 use crate::error::{Error, Result};
 use crate::gripper::GripperModel;
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// A grasp in the world frame.
@@ -59,6 +59,22 @@ pub struct TrialConfig {
     pub hold_s: f64,
     /// An object counts as lifted when it rose this much. (default: 0.05)
     pub success_rise: f64,
+}
+
+impl Grasp {
+    /// The hand's pose for this grasp: origin at the finger roots, `finger_length`
+    /// behind the fingertips; z the approach, x the closing axis (made
+    /// perpendicular to it). None when the axes are degenerate.
+    pub fn hand_pose(&self, finger_length: f64) -> Option<Isometry3<f64>> {
+        let z = Vector3::from(self.approach).try_normalize(1e-9)?;
+        let a = Vector3::from(self.closing);
+        let x = (a - z * a.dot(&z)).try_normalize(1e-9)?;
+        let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            Matrix3::from_columns(&[x, z.cross(&x), z]),
+        ));
+        let origin = Vector3::from(self.tip) - z * finger_length;
+        Some(Isometry3::from_parts(Translation3::from(origin), rotation))
+    }
 }
 
 impl Default for TrialConfig {
@@ -166,21 +182,6 @@ impl Hand {
     }
 }
 
-/// The hand's orientation: z the approach, x the closing axis.
-fn hand_rotation(grasp: &Grasp) -> Result<UnitQuaternion<f64>> {
-    let z = Vector3::from(grasp.approach)
-        .try_normalize(1e-9)
-        .ok_or_else(|| Error::Usage("zero approach".into()))?;
-    let a = Vector3::from(grasp.closing);
-    let x = (a - z * a.dot(&z))
-        .try_normalize(1e-9)
-        .ok_or_else(|| Error::Usage("closing axis along the approach".into()))?;
-    let y = z.cross(&x);
-    Ok(UnitQuaternion::from_rotation_matrix(
-        &Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])),
-    ))
-}
-
 /// Runs one trial on `data` (left in the trial's final state) against `target`, a body name.
 pub fn run_trial(
     data: &mut Data<'_>,
@@ -194,10 +195,11 @@ pub fn run_trial(
     let target_body = model
         .id(ObjectKind::Body, target)
         .ok_or_else(|| Error::Usage(format!("no body named '{target}'")))?;
-    let rot = hand_rotation(grasp)?;
+    let pose = grasp.hand_pose(hand_model.finger_length).ok_or_else(|| {
+        Error::Usage("degenerate grasp: zero approach, or closing axis along it".into())
+    })?;
+    let (rot, goal) = (pose.rotation, pose.translation.vector);
     let approach = rot * Vector3::z();
-    // The hand frame's origin is the finger roots, l behind the fingertips.
-    let goal = Vector3::from(grasp.tip) - approach * hand_model.finger_length;
     let start = goal - approach * config.pregrasp_offset;
     let open = hand_model.max_opening / 2.0;
     let t0 = data.time();

@@ -180,7 +180,7 @@ impl<'m> Renderer<'m> {
             );
         }
         let (near, far) = self.model.clip_range();
-        let depth = zbuffer
+        let mut depth: Vec<f32> = zbuffer
             .iter()
             .map(|&z| linearize_depth(z, near, far))
             .collect();
@@ -213,7 +213,6 @@ impl<'m> Renderer<'m> {
             flip_rows(&mut segmentation, w);
         }
         flip_rows(&mut rgb, 3 * w);
-        let mut depth: Vec<f32> = depth;
         flip_rows(&mut depth, w);
         Ok(RenderedImages {
             width: self.width,
