@@ -1,6 +1,6 @@
 //! The detector, single-threaded: the whole pipeline and each stage, on a
 //! rendered 640x480 clutter frame and on the real RealSense frame
-//! ../shared/data/real/ucn/000000.
+//! tests/data/real/ucn/000000.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::detector::{
@@ -35,7 +35,7 @@ fn clutter_frame() -> Frame {
 }
 
 fn ucn_frame() -> Frame {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real/ucn");
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/ucn");
     read::read_frame(
         &d.join("000000-color.png"),
         &d.join("000000-depth.png"),

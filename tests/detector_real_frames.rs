@@ -1,5 +1,5 @@
 //! On real sensor frames from other groups (RealSense and Kinect v1, in
-//! ../shared/data/real), the detector runs and proposes handles on objects,
+//! tests/data/real), the detector runs and proposes handles on objects,
 //! not on the table: each is checked against the frame's dominant plane,
 //! found here by RANSAC independently of the detector.
 
@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 fn data(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/real")
+        .join("tests/data/real")
         .join(rel)
 }
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 fn real(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/real")
+        .join("tests/data/real")
         .join(rel)
 }
 

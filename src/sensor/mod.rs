@@ -4,6 +4,7 @@ pub mod camera;
 pub mod canvas;
 pub mod frame;
 pub mod noise;
+pub mod pcd;
 pub mod read;
 
 pub use camera::{CameraFile, Intrinsics};

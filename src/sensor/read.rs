@@ -14,36 +14,42 @@ pub struct Raster<T> {
     pub pixels: Vec<T>,
 }
 
-/// The largest frame accepted (a guard against absurd headers).
-const MAX_PIXELS: u64 = 50_000_000;
+/// The largest frame accepted, checked on the file's header before any
+/// pixel is decoded: 4096 x 4096 pixels (16.8 Mpx, four times a 4K sensor).
+pub const MAX_PIXELS: u64 = 4096 * 4096;
 
 fn check_size(path: &Path, width: u64, height: u64) -> Result<()> {
-    if width == 0 || height == 0 || width * height > MAX_PIXELS {
+    if width == 0 || height == 0 || width.saturating_mul(height) > MAX_PIXELS {
         return Err(Error::input(
             path,
-            format!("image size {width}x{height} is empty or too large"),
+            format!("image size {width}x{height} is empty or above the {MAX_PIXELS}-pixel limit"),
         ));
     }
     Ok(())
 }
 
-fn decode(path: &Path) -> Result<image::DynamicImage> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-    let reader = reader
-        .with_guessed_format()
-        .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-    let img = reader
-        .decode()
-        .map_err(|e| Error::input(path, format!("not a readable image: {e}")))?;
-    check_size(path, img.width() as u64, img.height() as u64)?;
-    Ok(img)
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| Error::input(path, format!("cannot read: {e}")))
+}
+
+/// Decodes a PNG after checking the size its header declares.
+fn decode_png(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage> {
+    use image::ImageDecoder;
+    let bad = |e: image::ImageError| Error::input(path, format!("not a readable PNG: {e}"));
+    let decoder = image::codecs::png::PngDecoder::new(std::io::Cursor::new(bytes)).map_err(bad)?;
+    let (w, h) = decoder.dimensions();
+    check_size(path, w as u64, h as u64)?;
+    image::DynamicImage::from_decoder(decoder).map_err(bad)
 }
 
 /// Colour image as RGB8: RGB, RGBA (alpha dropped) and grey are accepted.
 pub fn read_color(path: &Path) -> Result<Raster<u8>> {
-    let img = decode(path)?;
-    let rgb = img.into_rgb8();
+    color_from_png(path, &read_bytes(path)?)
+}
+
+/// [`read_color`] on bytes already read; `path` names the source in errors.
+pub fn color_from_png(path: &Path, bytes: &[u8]) -> Result<Raster<u8>> {
+    let rgb = decode_png(path, bytes)?.into_rgb8();
     Ok(Raster {
         width: rgb.width(),
         height: rgb.height(),
@@ -53,7 +59,12 @@ pub fn read_color(path: &Path) -> Result<Raster<u8>> {
 
 /// Depth PNG (16-bit grey) in metres: value * `depth_scale`; 0 = no reading (NaN).
 pub fn read_depth_png(path: &Path, depth_scale: f64) -> Result<Raster<f32>> {
-    let img = decode(path)?;
+    depth_from_png(path, &read_bytes(path)?, depth_scale)
+}
+
+/// [`read_depth_png`] on bytes already read.
+pub fn depth_from_png(path: &Path, bytes: &[u8], depth_scale: f64) -> Result<Raster<f32>> {
+    let img = decode_png(path, bytes)?;
     let image::DynamicImage::ImageLuma16(grey) = img else {
         return Err(Error::input(
             path,
@@ -81,9 +92,13 @@ pub fn read_depth_png(path: &Path, depth_scale: f64) -> Result<Raster<f32>> {
 /// Depth `.npy`: float32 metres or uint16 millimetres, shape (H, W) or (H, W, 1).
 /// Non-finite and non-positive values mean no reading.
 pub fn read_depth_npy(path: &Path) -> Result<Raster<f32>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
+    depth_from_npy(path, &read_bytes(path)?)
+}
+
+/// [`read_depth_npy`] on bytes already read.
+pub fn depth_from_npy(path: &Path, bytes: &[u8]) -> Result<Raster<f32>> {
     let bad = |m: String| Error::input(path, m);
-    let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| bad(format!("not a .npy file: {e}")))?;
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| bad(format!("not a .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
     let (h, w) = match shape.as_slice() {
         [h, w] | [h, w, 1] => (*h, *w),
@@ -148,7 +163,12 @@ pub fn read_depth_npy(path: &Path) -> Result<Raster<f32>> {
 pub fn read_camera(path: &Path) -> Result<CameraFile> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-    let value: serde_json::Value = serde_json::from_str(&text)
+    camera_from_json(path, &text)
+}
+
+/// [`read_camera`] on text already read.
+pub fn camera_from_json(path: &Path, text: &str) -> Result<CameraFile> {
+    let value: serde_json::Value = serde_json::from_str(text)
         .map_err(|e| Error::input(path, format!("not valid JSON: {e}")))?;
     let get = |keys: &[&str]| {
         keys.iter()
@@ -157,13 +177,24 @@ pub fn read_camera(path: &Path) -> Result<CameraFile> {
     let need = |keys: &[&str]| {
         get(keys).ok_or_else(|| Error::input(path, format!("missing number '{}'", keys[0])))
     };
+    // Image sizes are whole pixel counts: 640.5 or -1 is an error, not a cast.
+    let pixels = |keys: &[&str]| -> Result<u32> {
+        let v = need(keys)?;
+        if v.fract() != 0.0 || !(1.0..=MAX_PIXELS as f64).contains(&v) {
+            return Err(Error::input(
+                path,
+                format!("'{}' must be a whole number of pixels, got {v}", keys[0]),
+            ));
+        }
+        Ok(v as u32)
+    };
     let camera = CameraFile {
         fx: need(&["fx"])?,
         fy: need(&["fy"])?,
         cx: need(&["cx", "x_offset"])?,
         cy: need(&["cy", "y_offset"])?,
-        width: need(&["width", "img_width"])? as u32,
-        height: need(&["height", "img_height"])? as u32,
+        width: pixels(&["width", "img_width"])?,
+        height: pixels(&["height", "img_height"])?,
         depth_scale: get(&["depth_scale"]),
         world_from_camera: match value.get("world_from_camera") {
             None => None,
@@ -187,8 +218,11 @@ fn validate_camera(c: &CameraFile) -> Result<(), String> {
     if !(c.cx.is_finite() && c.cy.is_finite()) {
         return Err("principal point must be finite".into());
     }
-    if c.width == 0 || c.height == 0 {
-        return Err("width and height must be positive".into());
+    if c.width == 0 || c.height == 0 || c.width as u64 * c.height as u64 > MAX_PIXELS {
+        return Err(format!(
+            "width x height must be 1 to {MAX_PIXELS} pixels, got {}x{}",
+            c.width, c.height
+        ));
     }
     if let Some(s) = c.depth_scale {
         if !(s.is_finite() && s > 0.0) {
@@ -287,11 +321,21 @@ pub fn read_frame(
 pub fn read_pcd(path: &Path, intrinsics: Option<Intrinsics>) -> Result<Frame> {
     let bad = |m: String| Error::input(path, m);
     let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    // pcd-rs trusts header sizes; guard allocations and any panic on corrupt data.
-    let parsed = std::panic::catch_unwind(|| parse_pcd(&bytes))
-        .map_err(|_| bad("corrupt PCD data".into()))?;
-    let (width, height, xyz, rgb) = parsed.map_err(bad)?;
-    check_size(path, width as u64, height as u64)?;
+    read_pcd_bytes(path, &bytes, intrinsics)
+}
+
+/// [`read_pcd`] on bytes already read; `path` names the source in errors.
+pub fn read_pcd_bytes(path: &Path, bytes: &[u8], intrinsics: Option<Intrinsics>) -> Result<Frame> {
+    let bad = |m: String| Error::input(path, m);
+    let cloud = super::pcd::parse(bytes, MAX_PIXELS as usize).map_err(bad)?;
+    let (width, height, xyz) = (cloud.width, cloud.height, cloud.xyz);
+    let rgb: Vec<u8> = match cloud.rgb {
+        Some(packed) => packed
+            .iter()
+            .flat_map(|&c| [(c >> 16) as u8, (c >> 8) as u8, c as u8])
+            .collect(),
+        None => vec![128; 3 * xyz.len()],
+    };
     let depth: Vec<f32> = xyz
         .iter()
         .map(|p| {
@@ -322,67 +366,6 @@ pub fn read_pcd(path: &Path, intrinsics: Option<Intrinsics>) -> Result<Frame> {
         intrinsics: k,
         world_from_camera: None,
     })
-}
-
-type PcdParts = (u32, u32, Vec<[f32; 3]>, Vec<u8>);
-
-fn parse_pcd(bytes: &[u8]) -> Result<PcdParts, String> {
-    use pcd_rs::{DynReader, Field};
-    let reader = DynReader::from_bytes(bytes).map_err(|e| format!("not a readable PCD: {e}"))?;
-    let meta = reader.meta().clone();
-    let (width, height) = (meta.width, meta.height);
-    if height <= 1 {
-        return Err(format!(
-            "the cloud is not organized (height {height}); an image-shaped cloud is needed"
-        ));
-    }
-    if width.saturating_mul(height) > MAX_PIXELS || meta.num_points != width * height {
-        return Err(format!(
-            "{} points do not fill {width}x{height}",
-            meta.num_points
-        ));
-    }
-    let names: Vec<String> = meta.field_defs.iter().map(|f| f.name.clone()).collect();
-    let index = |name: &str| names.iter().position(|n| n == name);
-    let (Some(ix), Some(iy), Some(iz)) = (index("x"), index("y"), index("z")) else {
-        return Err(format!("fields must include x y z, found {names:?}"));
-    };
-    let irgb = index("rgb").or_else(|| index("rgba"));
-    let scalar = |f: &Field| -> Option<f64> {
-        match f {
-            Field::F32(v) => v.first().map(|&x| x as f64),
-            Field::F64(v) => v.first().copied(),
-            _ => None,
-        }
-    };
-    let packed = |f: &Field| -> Option<u32> {
-        match f {
-            Field::U32(v) => v.first().copied(),
-            Field::I32(v) => v.first().map(|&x| x as u32),
-            Field::F32(v) => v.first().map(|x| x.to_bits()),
-            _ => None,
-        }
-    };
-    let n = (width * height) as usize;
-    let (mut xyz, mut rgb) = (Vec::with_capacity(n), Vec::with_capacity(3 * n));
-    for record in reader {
-        let record = record.map_err(|e| format!("corrupt point data: {e}"))?;
-        let f = &record.0;
-        let coord = |i: usize| f.get(i).and_then(scalar).map(|v| v as f32);
-        let (Some(x), Some(y), Some(z)) = (coord(ix), coord(iy), coord(iz)) else {
-            return Err("x y z must be float fields".into());
-        };
-        xyz.push([x, y, z]);
-        let c = irgb
-            .and_then(|i| f.get(i))
-            .and_then(packed)
-            .unwrap_or(0x808080);
-        rgb.extend_from_slice(&[(c >> 16) as u8, (c >> 8) as u8, c as u8]);
-    }
-    if xyz.len() != n {
-        return Err(format!("truncated: {} of {n} points", xyz.len()));
-    }
-    Ok((width as u32, height as u32, xyz, rgb))
 }
 
 /// Least-squares pinhole fit of an organized cloud: u = fx (x/z) + cx, v = fy (y/z) + cy.
