@@ -1,6 +1,7 @@
 //! The library's error type. `main` maps each kind to an exit code: a
-//! regression found by the nightly gate is 1, input problems are 2, the
-//! environment (no GL, MuJoCo failing) is 3.
+//! regression found by the nightly gate is 1, the user's mistakes (a bad file,
+//! a bad argument) are 2, the environment and outputs (no GL, MuJoCo failing,
+//! a file that cannot be written or encoded) are 3.
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +23,9 @@ pub enum Error {
     /// The nightly gate found a significant drop (or a crashed scene).
     #[error("{0}")]
     Regression(String),
+    /// Encoding an output (a picture, a CSV) failed.
+    #[error("{0}")]
+    Output(String),
     /// Writing results failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -45,12 +49,25 @@ impl Error {
         }
     }
 
-    /// The process exit code for this error (DESIGN.md section 4).
+    /// The process exit code for this error (README, 'Exit codes').
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
             Error::Regression(_) => 1,
-            Error::MuJoCo(_) | Error::Gl(_) | Error::Io { .. } => 3,
+            Error::MuJoCo(_) | Error::Gl(_) | Error::Io { .. } | Error::Output(_) => 3,
+        }
+    }
+
+    /// The error's kind in one word, as tables and summaries name it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Error::Input { .. } => "input",
+            Error::Usage(_) => "usage",
+            Error::MuJoCo(_) => "mujoco",
+            Error::Gl(_) => "gl",
+            Error::Regression(_) => "regression",
+            Error::Output(_) => "output",
+            Error::Io { .. } => "io",
         }
     }
 }

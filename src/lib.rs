@@ -9,6 +9,7 @@
 pub mod detector;
 pub mod error;
 pub mod eval;
+pub mod files;
 pub mod geometry;
 pub mod gripper;
 pub mod scene;

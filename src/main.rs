@@ -181,7 +181,7 @@ fn nightly(
             .unwrap_or("baseline.json");
         let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
         json.push(b'\n');
-        edgegrasp::sensor::frame::write_files_atomically(dir, &[(name, json)])?;
+        edgegrasp::files::write_files_atomically(dir, &[(name, json)])?;
         println!(
             "wrote baseline {} ({} scenes, {} candidates)",
             baseline.display(),
@@ -193,7 +193,7 @@ fn nightly(
     let rows = nightly::compare(&base, &summary);
     let md = nightly::markdown(&rows, &summary.crashed);
     print!("{md}");
-    edgegrasp::sensor::frame::write_files_atomically(out, &[("comparison.md", md.into_bytes())])?;
+    edgegrasp::files::write_files_atomically(out, &[("comparison.md", md.into_bytes())])?;
     let regressed: Vec<&str> = rows
         .iter()
         .filter(|r| r.regressed)
@@ -395,7 +395,7 @@ fn scene(
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("preview.png");
-    edgegrasp::sensor::frame::write_files_atomically(dir, &[(name, sheet.png()?)])?;
+    edgegrasp::files::write_files_atomically(dir, &[(name, sheet.png()?)])?;
     println!(
         "contact sheet of {count} scenes of '{}': {}",
         suite.name,
@@ -468,7 +468,7 @@ fn ablate(run: &std::path::Path) -> Result<()> {
     }
     let csv = csv.into_inner().map_err(|e| Error::Usage(e.to_string()))?;
     print!("{md}");
-    edgegrasp::sensor::frame::write_files_atomically(
+    edgegrasp::files::write_files_atomically(
         run,
         &[("ablation.csv", csv), ("ablation.md", md.into_bytes())],
     )?;
@@ -497,7 +497,7 @@ fn sweep(run: &std::path::Path, steps: usize) -> Result<()> {
     let mut file = b"w1,w2,w3,at1,at1_lo,at1_hi,at1_n,at5,at5_lo,at5_hi,at5_n\n".to_vec();
     file.extend(body);
     let png = experiments::sweep_heatmap(&points, steps).png()?;
-    let files = edgegrasp::sensor::frame::write_files_atomically(
+    let files = edgegrasp::files::write_files_atomically(
         run,
         &[("sweep.csv", file), ("sweep.png", png)],
     )?;
@@ -522,7 +522,7 @@ fn sweep(run: &std::path::Path, steps: usize) -> Result<()> {
 
 fn detect(args: DetectArgs) -> Result<()> {
     use edgegrasp::detector::{Detector, DetectorConfig, output, overlay};
-    use edgegrasp::sensor::{frame::write_files_atomically, read};
+    use edgegrasp::{files::write_files_atomically, sensor::read};
     let config = match &args.config {
         Some(path) => DetectorConfig::from_file(path)?,
         None => DetectorConfig::default(),

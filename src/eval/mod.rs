@@ -9,3 +9,4 @@ pub mod nightly;
 pub mod plots;
 pub mod report;
 pub mod run;
+pub mod rundir;

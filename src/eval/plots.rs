@@ -22,7 +22,7 @@ fn font() {
 }
 
 fn err<E: std::fmt::Display>(e: E) -> Error {
-    Error::Usage(format!("plot: {e}"))
+    Error::Output(format!("plot: {e}"))
 }
 
 fn png(buf: &[u8]) -> Result<Vec<u8>> {

@@ -369,11 +369,11 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig, out: &Path) -> Result<(Summa
     let mut csv = csv::Writer::from_writer(Vec::new());
     for r in results.iter().flat_map(|s| &s.rows) {
         csv.serialize(r)
-            .map_err(|e| Error::Usage(format!("CSV: {e}")))?;
+            .map_err(|e| Error::Output(format!("CSV: {e}")))?;
     }
     let csv = csv
         .into_inner()
-        .map_err(|e| Error::Usage(format!("CSV: {e}")))?;
+        .map_err(|e| Error::Output(format!("CSV: {e}")))?;
     let summary = summarize(suite, &results, crashed);
     let json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     let report = super::report::report_md(&summary).into_bytes();
@@ -381,19 +381,19 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig, out: &Path) -> Result<(Summa
         .iter()
         .flat_map(|s| s.pictures.iter().map(|(n, png)| (n.as_str(), png.clone())))
         .collect();
-    crate::sensor::frame::write_files_atomically(&out.join("scenes"), &pictures)?;
+    crate::files::write_files_atomically(&out.join("scenes"), &pictures)?;
     let all_rows: Vec<CandidateRow> = results
         .iter()
         .flat_map(|s| s.rows.iter().cloned())
         .collect();
-    crate::sensor::frame::write_files_atomically(
+    crate::files::write_files_atomically(
         &out.join("plots"),
         &[
             ("stages.png", super::plots::stages_plot(&all_rows)?),
             ("outcomes.png", super::plots::outcomes_plot(&all_rows)?),
         ],
     )?;
-    let files = crate::sensor::frame::write_files_atomically(
+    let files = crate::files::write_files_atomically(
         out,
         &[
             ("candidates.csv", csv),

@@ -49,6 +49,30 @@ pub struct SceneCamera {
     pub height: u32,
 }
 
+impl SceneCamera {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.fovy_deg > 0.0 && self.fovy_deg < 180.0) {
+            return Err(format!(
+                "camera.fovy_deg: must be within (0, 180) degrees, got {}",
+                self.fovy_deg
+            ));
+        }
+        let pixels = self.width as u64 * self.height as u64;
+        if pixels == 0 || pixels > crate::sensor::read::MAX_PIXELS {
+            return Err(format!(
+                "camera.width, camera.height: {}x{} is empty or above the {}-pixel limit",
+                self.width,
+                self.height,
+                crate::sensor::read::MAX_PIXELS
+            ));
+        }
+        if !self.pos.iter().chain(&self.xyaxes).all(|v| v.is_finite()) {
+            return Err("camera.pos, camera.xyaxes: must be finite".into());
+        }
+        Ok(())
+    }
+}
+
 /// How settling went.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -87,8 +111,23 @@ impl Scene {
     pub fn from_file(path: &Path) -> Result<Scene> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-        serde_json::from_str(&text)
-            .map_err(|e| Error::input(path, format!("not a scene file: {e}")))
+        Self::from_json(&text).map_err(|m| Error::input(path, m))
+    }
+
+    /// A scene from the text of a `scene.json`, checked as [`Scene::from_file`] does.
+    pub fn from_json(text: &str) -> Result<Scene, String> {
+        let scene: Scene =
+            serde_json::from_str(text).map_err(|e| format!("not a scene file: {e}"))?;
+        scene.noise.validate("noise")?;
+        scene.camera.validate()?;
+        if scene.objects.len() > suite::MAX_OBJECTS {
+            return Err(format!(
+                "objects: {} objects, at most {} are supported",
+                scene.objects.len(),
+                suite::MAX_OBJECTS
+            ));
+        }
+        Ok(scene)
     }
 
     /// The MJCF of the settled scene.
@@ -134,7 +173,7 @@ impl Scene {
 
     /// Writes `scene.json` and `scene.xml` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-        crate::sensor::frame::write_files_atomically(
+        crate::files::write_files_atomically(
             dir,
             &[
                 ("scene.json", self.to_json()),

@@ -127,6 +127,11 @@ impl Group {
                 self.objects
             ));
         }
+        if hi > MAX_OBJECTS {
+            return Err(format!(
+                "{at}.objects: at most {MAX_OBJECTS} objects per scene, got {hi}"
+            ));
+        }
         if self.mode == Mode::Single && hi != 1 {
             return Err(format!(
                 "{at}.objects: single mode places exactly one object"
@@ -176,6 +181,7 @@ impl Group {
                 self.camera_polar_deg
             ));
         }
+        self.noise.validate(&format!("{at}.noise"))?;
         if self.mode == Mode::Bin && self.support == Some(Support::Table) {
             return Err(format!("{at}.support: bin mode needs support = \"bin\""));
         }
@@ -190,7 +196,18 @@ pub struct Suite {
     pub name: String,
     pub seed: u64,
     pub groups: Vec<Group>,
+    /// sha256 of the suite file's text: which scenes a run saw, for the
+    /// nightly gate (not a key of the file).
+    #[serde(skip)]
+    pub sha256: String,
 }
+
+/// The most objects a scene may hold: a 60-object pile settles (in minutes),
+/// at 100 MuJoCo 2.2 cannot allocate the scene's data.
+pub const MAX_OBJECTS: usize = 60;
+
+/// The most scenes a suite may hold (a run's memory is proportional to it).
+pub const MAX_SCENES: usize = 100_000;
 
 impl Suite {
     pub fn from_file(path: &Path) -> Result<Suite> {
@@ -200,14 +217,22 @@ impl Suite {
     }
 
     pub fn from_toml(text: &str) -> Result<Suite, String> {
-        let suite: Suite =
+        let mut suite: Suite =
             toml::from_str(text).map_err(|e| crate::gripper::one_line(&e.to_string()))?;
         if suite.groups.is_empty() {
             return Err("groups: a suite needs at least one group".into());
         }
+        let mut total = 0usize;
         for (k, g) in suite.groups.iter().enumerate() {
             g.validate(&format!("groups[{k}]"))?;
+            total = total.saturating_add(g.scenes);
+            if total > MAX_SCENES {
+                return Err(format!(
+                    "groups[{k}].scenes: the suite would hold more than {MAX_SCENES} scenes"
+                ));
+            }
         }
+        suite.sha256 = crate::files::sha256_hex(text.as_bytes());
         Ok(suite)
     }
 

@@ -90,34 +90,8 @@ fn encode_png(bytes: &[u8], width: u32, height: u32, kind: ExtendedColorType) ->
     let mut out = Vec::new();
     PngEncoder::new(&mut out)
         .write_image(bytes, width, height, kind)
-        .map_err(|e| Error::Usage(format!("PNG encoding failed: {e}")))?;
+        .map_err(|e| Error::Output(format!("PNG encoding failed: {e}")))?;
     Ok(out)
-}
-
-/// Writes a set of files so that a reader never sees half of them: each goes
-/// to a hidden temporary name first and all are renamed once all are written.
-pub fn write_files_atomically(dir: &Path, files: &[(&str, Vec<u8>)]) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut staged = Vec::new();
-    let cleanup = |staged: &[(PathBuf, PathBuf)]| {
-        for (tmp, _) in staged {
-            let _ = std::fs::remove_file(tmp);
-        }
-    };
-    for (name, bytes) in files {
-        let target = dir.join(name);
-        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-        if let Err(e) = std::fs::write(&tmp, bytes) {
-            cleanup(&staged);
-            let _ = std::fs::remove_file(&tmp);
-            return Err(Error::io(&tmp, e));
-        }
-        staged.push((tmp, target));
-    }
-    for (tmp, target) in &staged {
-        std::fs::rename(tmp, target).map_err(|e| Error::io(target, e))?;
-    }
-    Ok(staged.into_iter().map(|(_, target)| target).collect())
 }
 
 /// Writes `color.png`, `depth.png` (uint16 mm) and `camera.json` of a frame,
@@ -134,7 +108,7 @@ pub fn write_frame(dir: &Path, frame: &Frame, extra: Vec<(&str, Vec<u8>)>) -> Re
         ("camera.json", camera),
     ];
     files.extend(extra);
-    write_files_atomically(dir, &files)
+    crate::files::write_files_atomically(dir, &files)
 }
 
 #[cfg(test)]

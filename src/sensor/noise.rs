@@ -41,6 +41,30 @@ pub struct NoiseModel {
     pub color_sigma: f64,
 }
 
+/// The largest depth noise accepted (m): far beyond any real sensor.
+pub const MAX_DEPTH_SIGMA: f64 = 0.1;
+
+impl NoiseModel {
+    /// Checks every parameter is finite and in range; the error names the key.
+    pub fn validate(&self, at: &str) -> Result<(), String> {
+        let check = |key: &str, v: f64, max: f64| {
+            if v.is_finite() && (0.0..=max).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{at}.{key}: must be within [0, {max}], got {v}"))
+            }
+        };
+        match self.depth {
+            DepthNoise::Gaussian { sigma } => check("depth.sigma", sigma, MAX_DEPTH_SIGMA)?,
+            DepthNoise::Realsense { sigma_at_1m } => {
+                check("depth.sigma_at_1m", sigma_at_1m, MAX_DEPTH_SIGMA)?
+            }
+            DepthNoise::None | DepthNoise::KinectV1 => {}
+        }
+        check("color_sigma", self.color_sigma, 255.0)
+    }
+}
+
 impl Default for NoiseModel {
     fn default() -> Self {
         NoiseModel {

@@ -35,8 +35,14 @@ pub fn render_camera(
             names.join(", ")
         )));
     };
+    let fovy = model.camera_fovy(id);
+    if !(fovy > 0.0 && fovy < 180.0) {
+        return Err(Error::Usage(format!(
+            "camera '{camera}': fovy must be within (0, 180) degrees, got {fovy}"
+        )));
+    }
     let images = renderer.render(data, id, options)?;
-    let intrinsics = Intrinsics::from_fovy(model.camera_fovy(id), images.width, images.height);
+    let intrinsics = Intrinsics::from_fovy(fovy, images.width, images.height);
     let world_from_camera =
         crate::geometry::world_from_camera_opencv(data.camera_pos(id), data.camera_rot(id));
     Ok(CameraView {
