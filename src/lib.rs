@@ -6,6 +6,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod commands;
 pub mod detector;
 pub mod error;
 pub mod eval;

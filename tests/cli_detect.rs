@@ -5,19 +5,9 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 fn edgegrasp(args: &[&str], cwd: &Path) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+    common::edgegrasp_in(args, cwd)
 }
 
 #[test]

@@ -16,7 +16,7 @@ const CSV: &str = "scene,object,candidate,stage,pass_parallel,pass_occlusion,ran
 1,cup,1,1,0,0,,,0.0,0.0,0.45,0.05,1,,success,1,2000
 ";
 
-fn rows() -> Vec<edgegrasp::eval::run::CandidateRow> {
+fn rows() -> Vec<edgegrasp::eval::summary::CandidateRow> {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("candidates.csv");
     std::fs::write(&path, CSV).unwrap();

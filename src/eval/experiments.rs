@@ -3,7 +3,7 @@
 //! filter and the cost only orders).
 
 use super::metrics::{Rate, wilson};
-use super::run::CandidateRow;
+use super::summary::CandidateRow;
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -238,4 +238,124 @@ pub fn sweep_heatmap(sweep: &[SweepRow], steps: usize) -> crate::sensor::canvas:
     c.number(250, 6, 2, [0, 0, 0], 3);
     c.number(495, 445, 3, [0, 0, 0], 3);
     c
+}
+
+/// The detector's default cost weights and c_z normalisation floor.
+fn default_weights() -> (Weights, f64) {
+    let d = crate::detector::DetectorConfig::default();
+    (
+        Weights {
+            w1: d.w1,
+            w2: d.w2,
+            w3: d.w3,
+        },
+        d.c_z_min_range,
+    )
+}
+
+fn csv_bytes<R: Serialize>(header: &[&str], rows: impl IntoIterator<Item = R>) -> Result<Vec<u8>> {
+    let output = |e: csv::Error| Error::Output(format!("CSV: {e}"));
+    let mut csv = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    csv.write_record(header).map_err(output)?;
+    for r in rows {
+        csv.serialize(r).map_err(output)?;
+    }
+    csv.into_inner()
+        .map_err(|e| Error::Output(format!("CSV: {e}")))
+}
+
+/// `ablation.md` and `ablation.csv` of an ablation table.
+pub fn ablation_files(table: &[AblationRow]) -> Result<(String, Vec<u8>)> {
+    let mut md = String::from("| stages | precision | success@1 |\n|---|---|---|\n");
+    for r in table {
+        md.push_str(&format!(
+            "| {} | {} | {} |\n",
+            r.stages, r.precision, r.success_at1
+        ));
+    }
+    let f = |v: f64| format!("{v:.6}");
+    let csv = csv_bytes(
+        &[
+            "stages",
+            "precision",
+            "precision_lo",
+            "precision_hi",
+            "n",
+            "success_at1",
+            "success_lo",
+            "success_hi",
+            "frames",
+        ],
+        table.iter().map(|r| {
+            [
+                r.stages.clone(),
+                f(r.precision.rate),
+                f(r.precision.lo),
+                f(r.precision.hi),
+                r.precision.n.to_string(),
+                f(r.success_at1.rate),
+                f(r.success_at1.lo),
+                f(r.success_at1.hi),
+                r.success_at1.n.to_string(),
+            ]
+        }),
+    )?;
+    Ok((md, csv))
+}
+
+/// `edgegrasp ablate`: the stage ablation of a complete run folder, added to it.
+pub fn run_ablate(run: &Path) -> Result<()> {
+    let mut dir = crate::eval::rundir::RunDir::extend(run)?;
+    let rows = read_candidates(&run.join("candidates.csv"))?;
+    let (w, floor) = default_weights();
+    let (md, csv) = ablation_files(&ablate(&rows, w, floor))?;
+    print!("{md}");
+    dir.write("ablation.csv", &csv)?;
+    dir.write("ablation.md", md.as_bytes())?;
+    dir.publish()?;
+    Ok(())
+}
+
+/// The largest sweep grid (points along each edge of the simplex).
+pub const MAX_SWEEP_STEPS: usize = 101;
+
+/// `edgegrasp sweep`: the cost-weight sweep of a complete run folder, added to it.
+pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
+    if !(2..=MAX_SWEEP_STEPS).contains(&steps) {
+        return Err(Error::Usage(format!(
+            "--steps must be within 2..={MAX_SWEEP_STEPS}, got {steps}"
+        )));
+    }
+    let mut dir = crate::eval::rundir::RunDir::extend(run)?;
+    let rows = read_candidates(&run.join("candidates.csv"))?;
+    let (w, floor) = default_weights();
+    let points = sweep(&rows, steps, floor);
+    let csv = csv_bytes(
+        &[
+            "w1", "w2", "w3", "at1", "at1_lo", "at1_hi", "at1_n", "at5", "at5_lo", "at5_hi",
+            "at5_n",
+        ],
+        points.iter().map(|p| {
+            (
+                p.w1, p.w2, p.w3, p.at1.rate, p.at1.lo, p.at1.hi, p.at1.n, p.at5.rate, p.at5.lo,
+                p.at5.hi, p.at5.n,
+            )
+        }),
+    )?;
+    let png = sweep_heatmap(&points, steps).png()?;
+    let best = best(&points).ok_or_else(|| Error::Usage("empty sweep".into()))?;
+    let dist =
+        ((best.w1 - w.w1).powi(2) + (best.w2 - w.w2).powi(2) + (best.w3 - w.w3).powi(2)).sqrt();
+    println!(
+        "best weights w1 = {:.2}, w2 = {:.2}, w3 = {:.2}: success@1 {}, success@5 {}; {:.2} from the default ({:.2}, {:.2}, {:.2})",
+        best.w1, best.w2, best.w3, best.at1, best.at5, dist, w.w1, w.w2, w.w3
+    );
+    dir.write("sweep.csv", &csv)?;
+    dir.write("sweep.png", &png)?;
+    for f in dir.publish()? {
+        println!("  {}", f.display());
+    }
+    Ok(())
 }

@@ -25,6 +25,18 @@ pub enum LabelFailure {
     NotAntipodal,
 }
 
+impl LabelFailure {
+    /// The name as `candidates.csv` writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LabelFailure::Collision => "collision",
+            LabelFailure::NoContact => "no_contact",
+            LabelFailure::DifferentObjects => "different_objects",
+            LabelFailure::NotAntipodal => "not_antipodal",
+        }
+    }
+}
+
 /// The label of one grasp.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Label {

@@ -13,6 +13,41 @@ pub struct Rate {
     pub n: u64,
 }
 
+impl std::fmt::Display for Rate {
+    /// `72.3 % [65.1, 78.6] (n = 120)`: percent, then the Wilson interval.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.1} % [{:.1}, {:.1}] (n = {})",
+            100.0 * self.rate,
+            100.0 * self.lo,
+            100.0 * self.hi,
+            self.n
+        )
+    }
+}
+
+impl Rate {
+    /// Whether the rate is one a run can produce: finite, within [0, 1] and its interval, n > 0.
+    pub fn check(&self) -> Result<(), String> {
+        let finite = [self.rate, self.lo, self.hi].iter().all(|v| v.is_finite());
+        if !finite
+            || !(0.0..=1.0).contains(&self.rate)
+            || self.lo > self.rate
+            || self.hi < self.rate
+        {
+            return Err(format!(
+                "rate {} with interval [{}, {}] is not a proportion",
+                self.rate, self.lo, self.hi
+            ));
+        }
+        if self.n == 0 {
+            return Err("n = 0: nothing was measured".into());
+        }
+        Ok(())
+    }
+}
+
 /// The two-sided 95 % normal quantile.
 const Z95: f64 = 1.959_963_984_540_054;
 

@@ -1,10 +1,21 @@
 //! The nightly gate: a run's summary against a committed baseline. A metric
 //! regresses when it drops by more than 2 points and the one-sided
 //! two-proportion test gives p < 0.01, so small samples cannot fail a night.
+//!
+//! The gate fails closed: a baseline recorded on other scenes (another suite,
+//! or the same suite file with other content) is refused before anything
+//! runs; a metric on one side only, a rate that is no proportion, n = 0 or a
+//! p-value that is not a number is an error, never a pass.
 
 use super::metrics::{Rate, drop_p_value};
-use super::run::Summary;
+use super::run::{EvalConfig, evaluate};
+use super::rundir::RunDir;
+use super::summary::{Crash, Summary};
+use crate::error::{Error, Result};
+use crate::scene::Suite;
 use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
 
 /// A drop must exceed this (rate, i.e. 2 points) ...
 pub const MIN_DROP: f64 = 0.02;
@@ -28,49 +39,221 @@ fn successes(r: &Rate) -> u64 {
     (r.rate * r.n as f64).round() as u64
 }
 
-/// Every precision and success metric present in both summaries.
-pub fn compare(baseline: &Summary, now: &Summary) -> Vec<MetricComparison> {
-    let groups = [
-        ("precision", &baseline.precision, &now.precision),
-        ("success", &baseline.success, &now.success),
-    ];
-    let mut out = Vec::new();
-    for (group, base, cur) in groups {
-        for (name, b) in base {
-            let Some(n) = cur.get(name) else { continue };
-            let p = drop_p_value((successes(b), b.n), (successes(n), n.n));
-            let difference = n.rate - b.rate;
-            out.push(MetricComparison {
-                metric: format!("{group}.{name}"),
-                baseline: *b,
-                now: *n,
-                difference,
-                p,
-                regressed: -difference > MIN_DROP && p < MAX_P,
-            });
-        }
-    }
-    out
+/// The gated metrics of a summary by name: `precision.stage1`, `success.at1`, ...
+pub fn metrics(s: &Summary) -> BTreeMap<String, Rate> {
+    let group = |name: &str, rates: &BTreeMap<String, Rate>| {
+        rates
+            .iter()
+            .map(|(k, r)| (format!("{name}.{k}"), *r))
+            .collect::<Vec<_>>()
+    };
+    group("precision", &s.precision)
+        .into_iter()
+        .chain(group("success", &s.success))
+        .collect()
 }
 
-/// The comparison as a markdown table.
-pub fn markdown(rows: &[MetricComparison], crashed: &[String]) -> String {
-    let pct = |r: &Rate| format!("{:.1} % (n = {})", 100.0 * r.rate, r.n);
+/// Checks that a baseline was recorded on the scenes of `suite` and that
+/// every one of its metrics is a proportion with n > 0. `baseline_path` and
+/// `suite_path` name the files in the error.
+pub fn check_baseline(
+    base: &Summary,
+    baseline_path: &Path,
+    suite: &Suite,
+    suite_path: &Path,
+) -> Result<()> {
+    let short = |h: &str| h.chars().take(12).collect::<String>();
+    if base.suite != suite.name || base.suite_sha256 != suite.sha256 {
+        return Err(Error::input(
+            baseline_path,
+            format!(
+                "recorded on suite '{}' (sha256 {}), but {} is suite '{}' (sha256 {}): \
+                 not the same scenes; record a baseline for it with --write-baseline",
+                base.suite,
+                short(&base.suite_sha256),
+                suite_path.display(),
+                suite.name,
+                short(&suite.sha256)
+            ),
+        ));
+    }
+    // The metrics this binary measures, by name, from an empty run's summary.
+    let measured = metrics(&super::summary::summarize(suite, &[], Vec::new()));
+    let recorded = metrics(base);
+    check_same_metrics(&recorded, &measured, baseline_path)?;
+    for (name, r) in recorded {
+        r.check()
+            .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
+    }
+    Ok(())
+}
+
+/// A metric on one side only is an input error naming it: the baseline then
+/// belongs to another edgegrasp.
+fn check_same_metrics(
+    base: &BTreeMap<String, Rate>,
+    now: &BTreeMap<String, Rate>,
+    baseline_path: &Path,
+) -> Result<()> {
+    if let Some(name) = base.keys().find(|k| !now.contains_key(*k)) {
+        return Err(Error::input(
+            baseline_path,
+            format!("has metric {name}, which this run does not measure"),
+        ));
+    }
+    if let Some(name) = now.keys().find(|k| !base.contains_key(*k)) {
+        return Err(Error::input(
+            baseline_path,
+            format!("lacks metric {name}, which this run measures"),
+        ));
+    }
+    Ok(())
+}
+
+/// Compares every gated metric. The two summaries must carry the same
+/// metrics, and each must be comparable (an error of the gate, exit 1, when
+/// this run measured nothing).
+pub fn compare(
+    baseline: &Summary,
+    now: &Summary,
+    baseline_path: &Path,
+) -> Result<Vec<MetricComparison>> {
+    let (base, cur) = (metrics(baseline), metrics(now));
+    check_same_metrics(&base, &cur, baseline_path)?;
+    let mut out = Vec::new();
+    for (name, b) in &base {
+        let n = &cur[name];
+        b.check()
+            .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
+        n.check()
+            .map_err(|m| Error::Regression(format!("{name} cannot be compared: {m}")))?;
+        let p = drop_p_value((successes(b), b.n), (successes(n), n.n));
+        if p.is_nan() {
+            return Err(Error::Regression(format!(
+                "{name}: the drop test gave no p-value"
+            )));
+        }
+        let difference = n.rate - b.rate;
+        out.push(MetricComparison {
+            metric: name.clone(),
+            baseline: *b,
+            now: *n,
+            difference,
+            p,
+            regressed: -difference > MIN_DROP && p < MAX_P,
+        });
+    }
+    Ok(out)
+}
+
+/// The comparison as a markdown table, crashed scenes with their error kind below.
+pub fn markdown(rows: &[MetricComparison], crashed: &[Crash]) -> String {
     let mut md =
         String::from("| metric | baseline | now | difference | p | |\n|---|---|---|---|---|---|\n");
     for r in rows {
         md.push_str(&format!(
             "| {} | {} | {} | {:+.1} pts | {:.4} | {} |\n",
             r.metric,
-            pct(&r.baseline),
-            pct(&r.now),
+            r.baseline,
+            r.now,
             100.0 * r.difference,
             r.p,
             if r.regressed { "REGRESSION" } else { "" }
         ));
     }
-    for c in crashed {
-        md.push_str(&format!("\ncrashed: {c}\n"));
+    if !crashed.is_empty() {
+        md.push_str("\n| crashed scene | error kind | message |\n|---|---|---|\n");
+        for c in crashed {
+            md.push_str(&format!("| {} | {} | {} |\n", c.scene, c.kind, c.message));
+        }
     }
     md
+}
+
+/// Reads a baseline (a `summary.json`).
+pub fn read_baseline(path: &Path) -> Result<Summary> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
+    crate::files::from_json(&text).map_err(|e| Error::input(path, format!("not a baseline: {e}")))
+}
+
+/// Fails unless a file can be created in `dir` (checked before a long run).
+fn check_writable(dir: &Path) -> Result<()> {
+    let probe = dir.join(format!(".edgegrasp-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// `edgegrasp nightly`: evaluates the suite into `out` and gates it against
+/// the baseline (or, with `write`, records the run as the new baseline).
+/// Exit 1 (a `Regression` error) on a significant drop or a crashed scene.
+pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) -> Result<()> {
+    let suite = Suite::from_file(suite_path)?;
+    // Everything that can refuse the run is checked before the first scene.
+    let base = if write {
+        let dir = baseline
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        check_writable(dir)?;
+        None
+    } else {
+        let base = read_baseline(baseline)?;
+        check_baseline(&base, baseline, &suite, suite_path)?;
+        Some(base)
+    };
+    let mut dir = RunDir::begin(out)?;
+    let evaluation = evaluate(&suite, &EvalConfig::default())?;
+    for (name, bytes) in &evaluation.files {
+        dir.write(name, bytes)?;
+    }
+    let summary = &evaluation.summary;
+    let Some(base) = base else {
+        dir.publish()?;
+        let name = baseline
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| Error::input(baseline, "must name a file"))?;
+        let json = evaluation
+            .files
+            .iter()
+            .find(|(n, _)| n == "summary.json")
+            .map(|(_, b)| b.clone())
+            .expect("an evaluation has a summary");
+        let parent = baseline
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        crate::files::write_files_atomically(parent, &[(name, json)])?;
+        println!(
+            "wrote baseline {} ({} scenes, {} candidates)",
+            baseline.display(),
+            summary.scenes,
+            summary.candidates
+        );
+        return Ok(());
+    };
+    let rows = compare(&base, summary, baseline)?;
+    let md = markdown(&rows, &summary.crashed);
+    print!("{md}");
+    dir.write("comparison.md", md.as_bytes())?;
+    dir.publish()?;
+    let regressed: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.regressed)
+        .map(|r| r.metric.as_str())
+        .collect();
+    if regressed.is_empty() && summary.crashed.is_empty() {
+        println!("no significant regression against {}", baseline.display());
+        return Ok(());
+    }
+    let mut why = Vec::new();
+    if !regressed.is_empty() {
+        why.push(format!("regression in {}", regressed.join(", ")));
+    }
+    if !summary.crashed.is_empty() {
+        why.push(format!("{} scenes crashed", summary.crashed.len()));
+    }
+    Err(Error::Regression(why.join("; ")))
 }

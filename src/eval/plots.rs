@@ -2,7 +2,7 @@
 //! the trial outcomes of each stage's survivors as stacked bars.
 
 use super::metrics::wilson;
-use super::run::CandidateRow;
+use super::summary::CandidateRow;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use std::sync::Once;

@@ -2,7 +2,7 @@
 //! this run's numbers and intervals beside the paper's, and the outcomes.
 
 use super::metrics::Rate;
-use super::run::Summary;
+use super::summary::Summary;
 
 /// The paper's Table 1: precision (%) per object after the first stage, after
 /// the parallel-line test, and overall; keyed by our analogue's name.
@@ -23,15 +23,7 @@ pub const PAPER_TOTAL: [u32; 3] = [85, 92, 94];
 pub const PAPER_CLUTTER: [u32; 2] = [82, 93];
 
 fn pct(r: Option<&Rate>) -> String {
-    r.map_or("-".into(), |r| {
-        format!(
-            "{:.1} % [{:.1}, {:.1}] n={}",
-            100.0 * r.rate,
-            100.0 * r.lo,
-            100.0 * r.hi,
-            r.n
-        )
-    })
+    r.map_or("-".into(), Rate::to_string)
 }
 
 pub fn report_md(s: &Summary) -> String {

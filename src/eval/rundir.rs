@@ -12,8 +12,8 @@
 //! One run per `--out` at a time: an advisory lock on `.<name>.lock` beside it.
 
 use crate::error::{Error, Result};
-use serde::{Deserialize, Serialize};
 use crate::files::sha256_hex;
+use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -215,7 +215,10 @@ pub fn verify(run: &Path) -> Result<Manifest> {
     let manifest: Manifest = serde_json::from_str(&text)
         .map_err(|e| Error::input(&path, format!("not a run manifest: {e}")))?;
     for f in &manifest.files {
-        if f.path.split('/').any(|part| part == ".." || part.is_empty()) {
+        if f.path
+            .split('/')
+            .any(|part| part == ".." || part.is_empty())
+        {
             return Err(Error::input(&path, format!("bad file path '{}'", f.path)));
         }
         let file = run.join(&f.path);
@@ -225,7 +228,10 @@ pub fn verify(run: &Path) -> Result<Manifest> {
         if bytes.len() as u64 != f.bytes || sha256_hex(&bytes) != f.sha256 {
             return Err(Error::input(
                 &path,
-                format!("{} does not match the manifest (changed after the run)", f.path),
+                format!(
+                    "{} does not match the manifest (changed after the run)",
+                    f.path
+                ),
             ));
         }
     }

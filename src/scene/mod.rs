@@ -117,7 +117,7 @@ impl Scene {
     /// A scene from the text of a `scene.json`, checked as [`Scene::from_file`] does.
     pub fn from_json(text: &str) -> Result<Scene, String> {
         let scene: Scene =
-            serde_json::from_str(text).map_err(|e| format!("not a scene file: {e}"))?;
+            crate::files::from_json(text).map_err(|e| format!("not a scene file: {e}"))?;
         scene.noise.validate("noise")?;
         scene.camera.validate()?;
         if scene.objects.len() > suite::MAX_OBJECTS {

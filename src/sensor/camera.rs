@@ -109,6 +109,19 @@ pub struct CameraFile {
     pub world_from_camera: Option<[[f64; 4]; 4]>,
 }
 
+impl From<&CameraFile> for Intrinsics {
+    fn from(c: &CameraFile) -> Intrinsics {
+        Intrinsics {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            width: c.width,
+            height: c.height,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -36,6 +36,11 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>> {
 fn decode_png(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage> {
     use image::ImageDecoder;
     let bad = |e: image::ImageError| Error::input(path, format!("not a readable PNG: {e}"));
+    // The size from IHDR, the first chunk, before the decoder reads further.
+    if bytes.len() >= 24 && bytes.starts_with(b"\x89PNG\r\n\x1a\n") && &bytes[12..16] == b"IHDR" {
+        let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap()) as u64;
+        check_size(path, be(16), be(20))?;
+    }
     let decoder = image::codecs::png::PngDecoder::new(std::io::Cursor::new(bytes)).map_err(bad)?;
     let (w, h) = decoder.dimensions();
     check_size(path, w as u64, h as u64)?;
@@ -224,10 +229,10 @@ fn validate_camera(c: &CameraFile) -> Result<(), String> {
             c.width, c.height
         ));
     }
-    if let Some(s) = c.depth_scale {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(format!("depth_scale must be positive, got {s}"));
-        }
+    if let Some(s) = c.depth_scale
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(format!("depth_scale must be positive, got {s}"));
     }
     Ok(())
 }
@@ -265,14 +270,7 @@ pub fn assemble_frame(
     if !depth.pixels.iter().any(|d| d.is_finite()) {
         return Err(Error::input(depth_path, "depth has no valid reading"));
     }
-    let intrinsics = Intrinsics {
-        fx: camera.fx,
-        fy: camera.fy,
-        cx: camera.cx,
-        cy: camera.cy,
-        width: camera.width,
-        height: camera.height,
-    };
+    let intrinsics = Intrinsics::from(camera);
     let world_from_camera = camera.world_from_camera.map(|m| {
         let m = nalgebra::Matrix4::from_fn(|r, c| m[r][c]);
         let rotation = nalgebra::Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());

@@ -41,6 +41,21 @@ pub enum Outcome {
     Unstable,
 }
 
+impl Outcome {
+    /// The name as `candidates.csv` and `summary.json` write it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::PregraspCollision => "pregrasp_collision",
+            Outcome::ApproachCollision => "approach_collision",
+            Outcome::NoContact => "no_contact",
+            Outcome::Slipped => "slipped",
+            Outcome::WrongObject => "wrong_object",
+            Outcome::Unstable => "unstable",
+        }
+    }
+}
+
 /// Trial protocol parameters (metres, seconds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

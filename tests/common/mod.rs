@@ -5,6 +5,20 @@ use edgegrasp::sim::mujoco::{Data, Model, RenderOptions, Renderer};
 use edgegrasp::sim::{CameraView, render_camera};
 use nalgebra::{Matrix3, Vector3};
 
+/// Runs the `edgegrasp` binary in `cwd`: (exit code, stdout, stderr).
+pub fn edgegrasp_in(args: &[&str], cwd: &std::path::Path) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
 /// A world with a large grey ground plane at z = 0, explicit clip planes and
 /// a purely ambient white headlight, so that every surface renders in exactly
 /// the colour it was given.

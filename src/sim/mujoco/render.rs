@@ -243,10 +243,11 @@ impl<'m> Renderer<'m> {
         let mut bodies = vec![0u32; n];
         for g in geoms {
             let is_geom = g.objtype == ffi::mjtObj::mjOBJ_GEOM as i32;
-            if let (true, Ok(seg)) = (is_geom, usize::try_from(g.segid)) {
-                if seg < n && (g.objid as usize) < self.model.ngeom() {
-                    bodies[seg] = self.model.geom_body(g.objid as usize) as u32;
-                }
+            if let (true, Ok(seg)) = (is_geom, usize::try_from(g.segid))
+                && seg < n
+                && (g.objid as usize) < self.model.ngeom()
+            {
+                bodies[seg] = self.model.geom_body(g.objid as usize) as u32;
             }
         }
         bodies

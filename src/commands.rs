@@ -1,0 +1,278 @@
+//! One function per `edgegrasp` subcommand: what the binary calls once its
+//! arguments are parsed. Each prints its own short report to stdout and
+//! returns the library's error, which `main` maps to an exit code.
+
+use crate::detector::{Detector, DetectorConfig, output, overlay};
+use crate::error::{Error, Result};
+use crate::eval::{run, rundir::RunDir};
+use crate::files::write_files_atomically;
+use crate::gripper::GripperModel;
+use crate::scene::{Scene, Suite, generate::generate, preview::contact_sheet};
+use crate::sensor::{Intrinsics, canvas::Canvas, read};
+use crate::sim::{self, mujoco};
+use std::path::{Path, PathBuf};
+
+pub use crate::eval::experiments::{run_ablate as ablate, run_sweep as sweep};
+pub use crate::eval::nightly::run_nightly as nightly;
+
+fn print_files(files: &[PathBuf]) {
+    files.iter().for_each(|f| println!("  {}", f.display()));
+}
+
+/// `render --scene`: a generated scene with its camera and sensor noise.
+pub fn render_scene(scene: &Path, out: &Path) -> Result<()> {
+    let scene = Scene::from_file(scene)?;
+    let files = scene.render()?.write(out)?;
+    println!(
+        "rendered scene {} of '{}' ({}):",
+        scene.index,
+        scene.suite,
+        mujoco::gl_backend()?
+    );
+    print_files(&files);
+    Ok(())
+}
+
+/// `render --mjcf --camera`: one camera of a model.
+pub fn render_model(
+    mjcf: &Path,
+    camera: &str,
+    out: &Path,
+    size: (Option<u32>, Option<u32>),
+    hidden_groups: Vec<usize>,
+) -> Result<()> {
+    let mut model = mujoco::Model::from_file(mjcf)?;
+    let (w0, h0) = model.offscreen_size();
+    model.set_offscreen_size(size.0.unwrap_or(w0), size.1.unwrap_or(h0))?;
+    let mut data = mujoco::Data::new(&model)?;
+    let mut renderer = mujoco::Renderer::new(&model)?;
+    let options = mujoco::RenderOptions {
+        hidden_groups,
+        ..Default::default()
+    };
+    let view =
+        sim::render_camera(&mut renderer, &mut data, camera, &options).map_err(|e| match e {
+            Error::Usage(m) => Error::input(mjcf, m),
+            other => other,
+        })?;
+    let (w, h) = renderer.size();
+    let files = sim::write_camera_view(out, &view)?;
+    println!(
+        "rendered camera '{camera}' of {} at {w}x{h} ({}):",
+        mjcf.display(),
+        mujoco::gl_backend()?
+    );
+    print_files(&files);
+    Ok(())
+}
+
+/// `scene --index --out`: scene N of a suite as scene.json and scene.xml.
+pub fn scene(suite_path: &Path, index: usize, out: &Path) -> Result<()> {
+    let suite = Suite::from_file(suite_path)?;
+    if index >= suite.len() {
+        return Err(Error::input(
+            suite_path,
+            format!("--index {index}: the suite has {} scenes", suite.len()),
+        ));
+    }
+    let t = std::time::Instant::now();
+    let scene = generate(&suite, index)?;
+    let files = scene.write(out)?;
+    println!(
+        "scene {index} of '{}': {} objects ({} removed), settled in {:.2} s simulated, {:.0} ms wall",
+        suite.name,
+        scene.objects.len(),
+        scene.removed.len(),
+        scene.settle.simulated_s,
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    print_files(&files);
+    Ok(())
+}
+
+/// `scene --preview`: a contact sheet of the first `count` scenes.
+pub fn preview(suite_path: &Path, path: &Path, count: usize) -> Result<()> {
+    let suite = Suite::from_file(suite_path)?;
+    let count = count.min(suite.len());
+    let mut images = Vec::new();
+    for index in 0..count {
+        let view = generate(&suite, index)?.render()?;
+        eprint!("\rpreview: scene {}/{count}", index + 1);
+        images.push((index, Canvas::from_frame(&view.noisy)));
+    }
+    eprintln!();
+    let sheet = contact_sheet(&images, 4, 2);
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| Error::input(path, "--preview must name a PNG file"))?;
+    write_files_atomically(dir, &[(name, sheet.png()?)])?;
+    println!(
+        "contact sheet of {count} scenes of '{}': {}",
+        suite.name,
+        path.display()
+    );
+    Ok(())
+}
+
+/// Where `detect` reads its frame from.
+pub enum FrameSource {
+    /// Colour + depth (PNG or .npy) + camera.json; an optional depth scale.
+    Images {
+        color: PathBuf,
+        depth: PathBuf,
+        camera: PathBuf,
+        depth_scale: Option<f64>,
+    },
+    /// An organized PCD, with optional camera.json (else fitted to the cloud).
+    Pcd {
+        pcd: PathBuf,
+        camera: Option<PathBuf>,
+    },
+}
+
+/// `detect`: handles.json, timings.json and overlay.png (and the Fig. 4
+/// panels into `debug`) for one frame.
+pub fn detect(
+    source: &FrameSource,
+    config: Option<&Path>,
+    gripper: Option<&Path>,
+    out: &Path,
+    debug: Option<&Path>,
+) -> Result<()> {
+    let config = config.map_or_else(|| Ok(DetectorConfig::default()), DetectorConfig::from_file)?;
+    let hand = gripper.map_or_else(|| Ok(GripperModel::franka_hand()), GripperModel::from_file)?;
+    let frame = match source {
+        FrameSource::Pcd { pcd, camera } => {
+            let k = camera.as_deref().map(read::read_camera).transpose()?;
+            read::read_pcd(pcd, k.as_ref().map(Intrinsics::from))?
+        }
+        FrameSource::Images {
+            color,
+            depth,
+            camera,
+            depth_scale,
+        } => read::read_frame(color, depth, camera, *depth_scale)?,
+    };
+    let detector = Detector::new(config, hand);
+    let detection = detector.detect(&frame);
+    let picture = overlay::overlay(&frame, &detection).png()?;
+    let files = write_files_atomically(
+        out,
+        &[
+            ("handles.json", output::handles_json(&detection)),
+            ("timings.json", output::timings_json(&detection)),
+            ("overlay.png", picture),
+        ],
+    )?;
+    if let Some(dir) = debug {
+        let panels: Vec<(&str, Vec<u8>)> = overlay::debug_panels(&frame, &detector, &detection)
+            .into_iter()
+            .map(|(name, canvas)| canvas.png().map(|png| (name, png)))
+            .collect::<Result<_>>()?;
+        write_files_atomically(dir, &panels)?;
+    }
+    println!(
+        "{} valid handles of {} hypotheses on {} segments ({} valid points) in {:.1} ms",
+        detection.handles().count(),
+        detection.candidates.len(),
+        detection.segmentation.segments.len(),
+        detection.valid_points,
+        detection.timings.total_ms
+    );
+    println!("rank   cost    a_b  a_axis   c_z(m)  width(m)  centre (m, camera)");
+    let show = |v: Option<f64>| v.map_or("    -".to_string(), |v| format!("{v:5.3}"));
+    for c in detection.handles().take(5) {
+        let f = c.features.as_ref();
+        println!(
+            "{:>4}  {}  {}  {}  {}    {:.3}  ({:.3}, {:.3}, {:.3})",
+            c.rank.unwrap_or(0),
+            show(c.cost),
+            show(f.map(|f| f.a_b)),
+            show(f.map(|f| f.a_axis)),
+            show(f.map(|f| f.c_z)),
+            c.width,
+            c.center[0],
+            c.center[1],
+            c.center[2]
+        );
+    }
+    print_files(&files);
+    Ok(())
+}
+
+/// The most worker threads `--jobs` may ask for: four per hardware thread.
+pub fn max_jobs() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `eval`: every scene of a suite, into one consistent run folder.
+pub fn eval(
+    suite_path: &Path,
+    out: &Path,
+    config: Option<&Path>,
+    jobs: Option<usize>,
+) -> Result<()> {
+    if let Some(n) = jobs
+        && !(1..=max_jobs()).contains(&n)
+    {
+        return Err(Error::Usage(format!(
+            "--jobs must be within 1..={} (4 per hardware thread), got {n}",
+            max_jobs()
+        )));
+    }
+    let suite = Suite::from_file(suite_path)?;
+    let mut eval = run::EvalConfig::default();
+    if let Some(path) = config {
+        eval.detector = DetectorConfig::from_file(path)?;
+    }
+    let mut dir = RunDir::begin(out)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
+    let t = std::time::Instant::now();
+    let evaluation = pool.install(|| run::evaluate(&suite, &eval))?;
+    for (name, bytes) in &evaluation.files {
+        dir.write(name, bytes)?;
+    }
+    let files = dir.publish()?;
+    let summary = &evaluation.summary;
+    println!(
+        "{} scenes, {} candidates in {:.1} s",
+        summary.scenes,
+        summary.candidates,
+        t.elapsed().as_secs_f64()
+    );
+    for (k, r) in &summary.precision {
+        println!("precision {k:<7} {r}");
+    }
+    for (k, r) in &summary.success {
+        println!("success   {k:<7} {r}");
+    }
+    println!("outcomes  {:?}", summary.outcomes);
+    for c in &summary.crashed {
+        eprintln!("edgegrasp: crashed: {c}");
+    }
+    print_files(&files);
+    match summary.crashed.first() {
+        None => Ok(()),
+        Some(c) => Err(Error::MuJoCo(format!(
+            "{} scenes crashed (first: {c})",
+            summary.crashed.len()
+        ))),
+    }
+}
+
+/// `info`: versions and the off-screen GL backend.
+pub fn info() -> Result<()> {
+    mujoco::init()?;
+    println!("edgegrasp {}", env!("CARGO_PKG_VERSION"));
+    println!("MuJoCo {}", mujoco::version_string());
+    println!("off-screen GL: {}", mujoco::gl_backend()?);
+    Ok(())
+}

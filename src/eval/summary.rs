@@ -1,0 +1,209 @@
+//! What a run measured: one row per hypothesis (`candidates.csv`) and the
+//! summary computed from the rows alone (`summary.json`). The run writes
+//! them; the report, the plots, `ablate`, `sweep` and the nightly gate read
+//! them. Data flows one way: run -> rows -> summary -> report, plots, gate.
+
+use super::metrics::{Rate, wilson};
+use crate::scene::Suite;
+use crate::sim::trial::Outcome;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One stage-1 hypothesis: its verdicts, features, label and trial.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateRow {
+    pub scene: usize,
+    /// The object under the handle's centre pixel ("table" when none).
+    pub object: String,
+    pub candidate: usize,
+    /// Last stage passed in pipeline order: 1 gap, 2 parallel, 3 occlusion.
+    pub stage: u8,
+    pub pass_parallel: u8,
+    pub pass_occlusion: u8,
+    /// Rank among the stage-3 survivors.
+    pub rank: Option<usize>,
+    pub cost: Option<f64>,
+    pub a_b: Option<f64>,
+    pub a_axis: Option<f64>,
+    /// Handle depth (m).
+    pub c_z: f64,
+    pub width: f64,
+    pub label: u8,
+    pub label_reason: String,
+    pub outcome: Outcome,
+    pub success: u8,
+    /// Simulated duration of the trial (ms): deterministic, unlike wall time
+    /// (which summary.json reports).
+    pub trial_ms: f64,
+}
+
+/// Median and 95th percentile (ms).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    pub median: f64,
+    pub p95: f64,
+}
+
+fn spread(mut v: Vec<f64>) -> Spread {
+    if v.is_empty() {
+        return Spread {
+            median: 0.0,
+            p95: 0.0,
+        };
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Spread {
+        median: at(0.5),
+        p95: at(0.95),
+    }
+}
+
+/// What one scene measured: its rows and wall timings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneRecord {
+    pub index: usize,
+    pub rows: Vec<CandidateRow>,
+    pub render_ms: f64,
+    pub detect_ms: f64,
+    pub trial_wall_ms: Vec<f64>,
+}
+
+/// A scene that failed to evaluate: its error's kind and message.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Crash {
+    pub scene: usize,
+    /// [`crate::Error::kind`]: input, mujoco, gl, io, ...
+    pub kind: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for Crash {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "scene {} ({}): {}", self.scene, self.kind, self.message)
+    }
+}
+
+/// `summary.json`: the run's numbers, each rate with its Wilson 95 % interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Summary {
+    pub suite: String,
+    /// sha256 of the suite file's text: the scenes this run saw.
+    pub suite_sha256: String,
+    pub version: String,
+    pub scenes: usize,
+    /// Scenes where the detector proposed nothing (left out of success@1).
+    pub frames_without_hypotheses: usize,
+    /// Scenes that failed to evaluate, with why.
+    pub crashed: Vec<Crash>,
+    pub candidates: usize,
+    /// True handles among the hypotheses that passed each stage.
+    pub precision: BTreeMap<String, Rate>,
+    /// at1: the top-ranked handle of each frame with a hypothesis (a frame whose
+    /// hypotheses all failed a test fails);
+    /// at5: the top five of each frame, pooled; all: every hypothesis.
+    pub success: BTreeMap<String, Rate>,
+    pub outcomes: BTreeMap<String, usize>,
+    /// Per object, precision after each stage (single-object scenes only: the paper's Table 1).
+    pub per_object: BTreeMap<String, BTreeMap<String, Rate>>,
+    pub timing_ms: BTreeMap<String, Spread>,
+}
+
+fn rate(rows: &[&CandidateRow], pick: impl Fn(&CandidateRow) -> bool) -> Rate {
+    wilson(
+        rows.iter().filter(|r| pick(r)).count() as u64,
+        rows.len() as u64,
+    )
+}
+
+/// Precision after each stage over a set of rows.
+fn precision(rows: &[&CandidateRow]) -> BTreeMap<String, Rate> {
+    let stage =
+        |s: u8| -> Vec<&CandidateRow> { rows.iter().copied().filter(|r| r.stage >= s).collect() };
+    [("stage1", 1), ("stage2", 2), ("stage3", 3)]
+        .into_iter()
+        .map(|(k, s)| (k.to_string(), rate(&stage(s), |r| r.label == 1)))
+        .collect()
+}
+
+/// The summary of a run, from its rows (and the scenes' timings).
+pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) -> Summary {
+    let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
+    let frames = results.len();
+    // success@1 over the frames that produced a hypothesis: the frames that
+    // candidates.csv knows about, so ablate and sweep recompute the same number.
+    let acting = results.iter().filter(|s| !s.rows.is_empty()).count();
+    let top1 = results
+        .iter()
+        .filter(|s| s.rows.iter().any(|r| r.rank == Some(1) && r.success == 1))
+        .count();
+    let top5: Vec<&CandidateRow> = rows
+        .iter()
+        .copied()
+        .filter(|r| r.rank.is_some_and(|k| k <= 5))
+        .collect();
+    let mut outcomes = BTreeMap::new();
+    for r in &rows {
+        *outcomes.entry(r.outcome.as_str().to_string()).or_insert(0) += 1;
+    }
+    let single: Vec<&SceneRecord> = results
+        .iter()
+        .filter(|s| {
+            suite
+                .group_of(s.index)
+                .is_some_and(|(g, _)| g.mode == crate::scene::Mode::Single)
+        })
+        .collect();
+    let mut per_object = BTreeMap::new();
+    let objects: std::collections::BTreeSet<&str> = single
+        .iter()
+        .flat_map(|s| s.rows.iter().map(|r| r.object.as_str()))
+        .collect();
+    for name in objects {
+        let of: Vec<&CandidateRow> = single
+            .iter()
+            .flat_map(|s| &s.rows)
+            .filter(|r| r.object == name)
+            .collect();
+        per_object.insert(name.to_string(), precision(&of));
+    }
+    let timing_ms = BTreeMap::from([
+        (
+            "render".to_string(),
+            spread(results.iter().map(|s| s.render_ms).collect()),
+        ),
+        (
+            "detect".to_string(),
+            spread(results.iter().map(|s| s.detect_ms).collect()),
+        ),
+        (
+            "trial".to_string(),
+            spread(
+                results
+                    .iter()
+                    .flat_map(|s| s.trial_wall_ms.iter().copied())
+                    .collect(),
+            ),
+        ),
+    ]);
+    Summary {
+        suite: suite.name.clone(),
+        suite_sha256: suite.sha256.clone(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        scenes: frames,
+        frames_without_hypotheses: frames - acting,
+        crashed,
+        candidates: rows.len(),
+        precision: precision(&rows),
+        success: BTreeMap::from([
+            ("at1".to_string(), wilson(top1 as u64, acting as u64)),
+            ("at5".to_string(), rate(&top5, |r| r.success == 1)),
+            ("all".to_string(), rate(&rows, |r| r.success == 1)),
+        ]),
+        outcomes,
+        per_object,
+        timing_ms,
+    }
+}
