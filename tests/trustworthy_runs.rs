@@ -217,7 +217,8 @@ fn the_gate_refuses_other_scenes_and_baselines_it_cannot_compare() {
         std::fs::write(&p, serde_json::to_vec(&b).unwrap()).unwrap();
         p
     };
-    let cases: [(&str, &dyn Fn(&mut serde_json::Value), &str); 4] = [
+    type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 4] = [
         (
             "removed.json",
             &|b| {
