@@ -4,7 +4,7 @@
 CARGO ?= cargo
 OUT ?= results/nightly
 
-.PHONY: deps test nightly bench
+.PHONY: deps test nightly bench fuzz
 
 deps:
 	@./scripts/install-deps
@@ -35,3 +35,9 @@ bench: deps
 	$(CARGO) bench --bench detector
 	$(CARGO) bench --bench scene
 	$(CARGO) bench --bench trial
+
+# The readers' mutation fuzzer (tests/fuzz_readers.rs) at 100 000 inputs a
+# reader, with overflow checks on; prints inputs/s per reader. `make test`
+# runs the same harness at 400 inputs a reader.
+fuzz: deps
+	EDGEGRASP_FUZZ_ITERS=100000 $(CARGO) test --test fuzz_readers -- --nocapture

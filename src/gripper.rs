@@ -35,9 +35,13 @@ impl GripperModel {
     pub fn from_file(path: &Path) -> Result<GripperModel> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-        let model: GripperModel =
-            toml::from_str(&text).map_err(|e| Error::input(path, one_line(&e.to_string())))?;
-        model.validate().map_err(|m| Error::input(path, m))?;
+        Self::from_toml(&text).map_err(|m| Error::input(path, m))
+    }
+
+    /// A model from TOML text, checked as [`GripperModel::from_file`] does.
+    pub fn from_toml(text: &str) -> Result<GripperModel, String> {
+        let model: GripperModel = toml::from_str(text).map_err(|e| one_line(&e.to_string()))?;
+        model.validate()?;
         Ok(model)
     }
 

@@ -148,9 +148,14 @@ impl DetectorConfig {
     pub fn from_file(path: &Path) -> Result<DetectorConfig> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-        let config: DetectorConfig = toml::from_str(&text)
-            .map_err(|e| Error::input(path, crate::gripper::one_line(&e.to_string())))?;
-        config.validate().map_err(|m| Error::input(path, m))?;
+        Self::from_toml(&text).map_err(|m| Error::input(path, m))
+    }
+
+    /// A config from TOML text, checked as [`DetectorConfig::from_file`] does.
+    pub fn from_toml(text: &str) -> Result<DetectorConfig, String> {
+        let config: DetectorConfig =
+            toml::from_str(text).map_err(|e| crate::gripper::one_line(&e.to_string()))?;
+        config.validate()?;
         Ok(config)
     }
 

@@ -174,7 +174,12 @@ pub fn markdown(rows: &[MetricComparison], crashed: &[Crash]) -> String {
 pub fn read_baseline(path: &Path) -> Result<Summary> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
-    crate::files::from_json(&text).map_err(|e| Error::input(path, format!("not a baseline: {e}")))
+    baseline_from_json(&text).map_err(|m| Error::input(path, m))
+}
+
+/// A baseline from the text of a `summary.json`.
+pub fn baseline_from_json(text: &str) -> Result<Summary, String> {
+    crate::files::from_json(text).map_err(|e| format!("not a baseline: {e}"))
 }
 
 /// Fails unless a file can be created in `dir` (checked before a long run).

@@ -120,6 +120,14 @@ impl Scene {
             crate::files::from_json(text).map_err(|e| format!("not a scene file: {e}"))?;
         scene.noise.validate("noise")?;
         scene.camera.validate()?;
+        for (k, o) in scene.objects.iter().enumerate() {
+            let q = o.quat.iter().map(|v| v * v).sum::<f64>();
+            if !o.pos.iter().chain(&o.quat).all(|v| v.is_finite()) || q < 1e-12 {
+                return Err(format!(
+                    "objects[{k}].pos, objects[{k}].quat: must be finite (and the quaternion non-zero)"
+                ));
+            }
+        }
         if scene.objects.len() > suite::MAX_OBJECTS {
             return Err(format!(
                 "objects: {} objects, at most {} are supported",
