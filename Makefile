@@ -3,6 +3,7 @@
 
 CARGO ?= cargo
 OUT ?= results/nightly
+PICTURES ?= results/nightly_pictures
 
 .PHONY: deps test nightly bench fuzz
 
@@ -15,17 +16,18 @@ test: deps
 	$(CARGO) test --all-targets
 
 # The nightly regression run: the nightly suite evaluated (every stage-1
-# hypothesis labelled and executed) and compared with results/baseline.json;
-# exit 1 on a significant drop or a crashed scene. Also a contact sheet of the
-# suite's scenes, and one scene with the detector's pictures.
+# hypothesis labelled and executed) into the run folder $(OUT) and compared
+# with results/baseline.json; exit 1 on a significant drop or a crashed scene.
+# Also, in $(PICTURES), a contact sheet of the suite's scenes and one scene
+# with the detector's pictures.
 nightly: deps
 	$(CARGO) build --release
 	./target/release/edgegrasp info
-	./target/release/edgegrasp scene --suite scenes/nightly.toml --preview $(OUT)/preview.png --count 24
-	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 12 --out $(OUT)/scene_12
-	./target/release/edgegrasp render --scene $(OUT)/scene_12/scene.json --out $(OUT)/scene_12/frame
-	./target/release/edgegrasp detect --color $(OUT)/scene_12/frame/color.png --depth $(OUT)/scene_12/frame/depth.png \
-	  --camera $(OUT)/scene_12/frame/camera.json --out $(OUT)/scene_12/detection --debug $(OUT)/scene_12/detection/debug
+	./target/release/edgegrasp scene --suite scenes/nightly.toml --preview $(PICTURES)/preview.png --count 24
+	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 12 --out $(PICTURES)/scene_12
+	./target/release/edgegrasp render --scene $(PICTURES)/scene_12/scene.json --out $(PICTURES)/scene_12/frame
+	./target/release/edgegrasp detect --color $(PICTURES)/scene_12/frame/color.png --depth $(PICTURES)/scene_12/frame/depth.png \
+	  --camera $(PICTURES)/scene_12/frame/camera.json --out $(PICTURES)/scene_12/detection --debug $(PICTURES)/scene_12/detection/debug
 	./target/release/edgegrasp nightly --baseline results/baseline.json --out $(OUT)
 
 bench: deps

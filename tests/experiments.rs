@@ -96,14 +96,34 @@ fn sweep_finds_the_weights_that_pick_the_handle_that_lifts() {
 
 #[test]
 fn cli_writes_ablation_and_sweep_files() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("candidates.csv"), CSV).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let publish = |csv: &str| {
+        let mut dir = edgegrasp::eval::rundir::RunDir::begin(&run).unwrap();
+        dir.write("candidates.csv", csv.as_bytes()).unwrap();
+        dir.publish().unwrap();
+    };
+    // A folder without a manifest is no run: refused, naming the manifest.
+    std::fs::create_dir(&run).unwrap();
+    std::fs::write(run.join("candidates.csv"), CSV).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(["ablate", "--run", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(2) && err.contains("manifest.json"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&run).unwrap();
+    publish(CSV);
+    let dir = &run;
     for args in [
         vec!["ablate", "--run"],
         vec!["sweep", "--steps", "11", "--run"],
     ] {
         let mut a = args.clone();
-        a.push(dir.path().to_str().unwrap());
+        a.push(dir.to_str().unwrap());
         let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
             .args(&a)
             .output()
@@ -114,20 +134,42 @@ fn cli_writes_ablation_and_sweep_files() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    for f in ["ablation.csv", "ablation.md", "sweep.csv", "sweep.png"] {
-        assert!(dir.path().join(f).exists(), "{f} missing");
+    // Both added their files to the run, and the manifest lists them all.
+    let manifest = edgegrasp::eval::rundir::verify(dir).unwrap();
+    for f in [
+        "candidates.csv",
+        "ablation.csv",
+        "ablation.md",
+        "sweep.csv",
+        "sweep.png",
+    ] {
+        assert!(dir.join(f).exists(), "{f} missing");
+        assert!(
+            manifest.files.iter().any(|e| e.path == f),
+            "{f} not in the manifest"
+        );
     }
-    let sweep_csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    let sweep_csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
     assert_eq!(sweep_csv.lines().count(), 67);
-    // A corrupt candidates.csv: exit 2, naming the file.
-    std::fs::write(dir.path().join("candidates.csv"), "scene,object\n1,2\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(["ablate", "--run", dir.path().to_str().unwrap()])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    let ablate = |dir: &std::path::Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+            .args(["ablate", "--run", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // candidates.csv changed after the run: exit 2, naming the file.
+    std::fs::write(dir.join("candidates.csv"), "scene,object\n1,2\n").unwrap();
+    let (code, err) = ablate(dir);
     assert!(
-        out.status.code() == Some(2) && err.contains("candidates.csv"),
+        code == Some(2) && err.contains("candidates.csv") && err.contains("manifest"),
         "{err}"
     );
+    // A complete run whose candidates.csv is malformed: exit 2, naming the file.
+    publish("scene,object\n1,2\n");
+    let (code, err) = ablate(dir);
+    assert!(code == Some(2) && err.contains("candidates.csv"), "{err}");
 }

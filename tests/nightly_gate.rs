@@ -49,10 +49,11 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
     let raised = |group: &str, metric: &str, n: Option<u64>| {
         let mut s = summary.clone();
         let r = &mut s[group][metric];
-        r["rate"] = serde_json::json!((r["rate"].as_f64().unwrap() + 0.2).min(1.0));
-        if let Some(n) = n {
-            r["n"] = serde_json::json!(n);
-        }
+        let n = n.unwrap_or(r["n"].as_u64().unwrap());
+        let rate = (r["rate"].as_f64().unwrap() + 0.2).min(1.0);
+        // A consistent rate: k of n with its own Wilson interval.
+        let raised = edgegrasp::eval::metrics::wilson((rate * n as f64).round() as u64, n);
+        *r = serde_json::to_value(raised).unwrap();
         let path = dir.path().join(format!("{group}_{metric}.json"));
         std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
         path
