@@ -8,6 +8,9 @@
 //! inputs per second. Seeded (ChaCha8), so a pass is repeatable; a failing
 //! input is written to the temporary folder named in the panic message.
 
+mod common;
+
+use common::{crc32, npy};
 use edgegrasp::detector::DetectorConfig;
 use edgegrasp::eval::nightly::baseline_from_json;
 use edgegrasp::gripper::GripperModel;
@@ -173,21 +176,6 @@ impl Fuzz {
     }
 }
 
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = !0u32;
-    for &b in bytes {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
 /// LZF with literal runs only: valid input for the decompressor.
 fn lzf_literals(data: &[u8]) -> Vec<u8> {
     let mut out = Vec::new();
@@ -195,19 +183,6 @@ fn lzf_literals(data: &[u8]) -> Vec<u8> {
         out.push((run.len() - 1) as u8);
         out.extend_from_slice(run);
     }
-    out
-}
-
-fn npy(dtype: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-    let mut header = format!("{{'descr': '{dtype}', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    out.extend_from_slice(data);
     out
 }
 

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::edgegrasp_in;
+use common::{crc32, edgegrasp_in};
 use edgegrasp::eval::rundir;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
@@ -462,20 +462,4 @@ fn argument_errors_name_what_is_missing_and_negative_numbers_parse() {
         err.contains("depth scale must be positive, got -0.001"),
         "{err}"
     );
-}
-
-/// CRC-32 (IEEE), for a well-formed PNG chunk.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = !0u32;
-    for &b in bytes {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
 }

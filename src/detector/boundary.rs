@@ -1,5 +1,5 @@
-//! Stage 3b (paper, "Finding two boundary lines", criterion 3): the segment's
-//! boundary points E_s on each side of c (where each finger meets the
+//! Stage 2, the parallel test (paper, "Finding two boundary lines",
+//! criterion 3): the segment's boundary points E_s on each side of c (where each finger meets the
 //! segment's border across the finger's width) are kept where a colour edge or
 //! a depth edge lies within a pixel or two (equations (level) and (rs): E_v),
 //! one line l+ / l- is fitted per side, and the handle is rejected when the

@@ -1,4 +1,4 @@
-//! Stage 0 (paper, "Segment the cloud into patches", input): the organized
+//! The input (paper, "Segment the cloud into patches"): the organized
 //! cloud from depth and K, with per-pixel normals and curvature from the
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 

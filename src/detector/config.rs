@@ -33,7 +33,7 @@ impl Default for Stages {
 pub struct DetectorConfig {
     pub stages: Stages,
 
-    // --- stage 0: cloud, normals, curvature
+    // --- input: cloud, normals, curvature
     /// Half-size of the neighbourhood for normals and curvature, on the surface (m);
     /// in pixels r = normal_radius fx / z, at least 2. (default: 0.01)
     pub normal_radius: f64,
@@ -43,7 +43,7 @@ pub struct DetectorConfig {
     /// on another surface: never mixed into a normal, never grown into. (default: 0.02)
     pub discontinuity_ratio: f32,
 
-    // --- stage 1: region-growing segments (Rabbani 2006, PCL semantics)
+    // --- segmentation: region-growing segments (Rabbani 2006, PCL semantics)
     /// A neighbour joins a segment when its normal is within this angle of the seed's. (default: 4.0)
     pub smoothness_deg: f32,
     /// A member becomes a seed when its curvature (lambda_min / trace) is below this. (default: 0.03)
@@ -54,7 +54,7 @@ pub struct DetectorConfig {
     /// distance of their plane: the crease band where normals blur (m). (default: 0.003)
     pub plane_tolerance: f64,
 
-    // --- stage 2: gap hypotheses (criterion 1)
+    // --- stage 1: the gap test (criterion 1)
     /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
     pub centres_per_axis: usize,
     /// Free space a finger needs beyond its thickness t beside the object (m). (default: 0.004)
@@ -64,7 +64,7 @@ pub struct DetectorConfig {
     /// Shallowest useful grasp: how far the fingers must reach below the top (m). (default: 0.008)
     pub min_grasp_depth: f64,
 
-    // --- stage 3: boundary lines (criterion 3)
+    // --- stage 2: boundary lines and the parallel test (criterion 3)
     /// Gaussian sigma of the Canny pre-blur (px), as PCL's RGB Canny. (default: 1.0)
     pub canny_sigma: f32,
     /// Canny hysteresis thresholds on the Sobel magnitude of (r+g+b)/3. (default: 40, 100)
@@ -86,13 +86,13 @@ pub struct DetectorConfig {
     /// theta_r: largest angle between the two boundary lines (deg). (default: 10.0)
     pub parallel_max_deg: f64,
 
-    // --- stage 4: occlusion filter (criterion 2)
+    // --- stage 3: the occlusion filter (criterion 2)
     /// How far above the handle the approach sweep starts (m): the pre-grasp stand-off. (default: 0.10)
     pub approach_stroke: f64,
     /// Points the swept fingers and palm may hold and still count as free. (default: 4)
     pub occlusion_noise_points: usize,
 
-    // --- stage 5: ranking, f_c = w1 a_b + w2 a_axis + w3 c_z (the paper gives no values)
+    // --- ranking, f_c = w1 a_b + w2 a_axis + w3 c_z (the paper gives no values)
     /// w1: weight of a_b = 1 - |u+ . u-|. (default: 1/3)
     pub w1: f64,
     /// w2: weight of a_axis = |a . u_mean|. (default: 1/3)

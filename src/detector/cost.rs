@@ -1,4 +1,4 @@
-//! Stage 5 (paper, "Rank the handles"): the cost
+//! Ranking (paper, "Rank the handles"): the cost
 //! f_c = w1 a_b + w2 a_axis + w3 c_z, with a_b = 1 - |u+ . u-|,
 //! a_axis = |a . u_mean| (both in the image, where the lines are fitted) and
 //! c_z the handle's depth normalised to [0, 1] over the frame's valid handles

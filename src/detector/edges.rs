@@ -1,5 +1,5 @@
-//! Stage 3a (paper, "Finding two boundary lines", E_c and E_d): colour edges
-//! by Canny on (r+g+b)/3, as PCL's RGB Canny, and depth edges as PCL's
+//! The edges stage 2 uses (paper, "Finding two boundary lines", E_c and
+//! E_d): colour edges by Canny on (r+g+b)/3, as PCL's RGB Canny, and depth edges as PCL's
 //! organized edge detection names them: occluding, occluded, NaN boundary,
 //! high curvature.
 

@@ -1,4 +1,5 @@
-//! Stage 2 (paper, "Finding The Gap", criterion 1: g > t): grasp hypotheses.
+//! Stage 1, the gap test (paper, "Finding The Gap", criterion 1: g > t):
+//! grasp hypotheses.
 //! The Darboux frame of a segment is (normal, PCA major, PCA minor); both
 //! in-plane axes are tried as the closing axis a, at several centres along the
 //! segment. The region examined is scaled by the segment's own width along a

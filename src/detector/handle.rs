@@ -33,9 +33,7 @@ impl HandleFrame {
 
     /// The closing axis a as a unit direction in the image at c.
     pub fn closing_in_image(&self, k: &crate::sensor::Intrinsics) -> nalgebra::Vector2<f64> {
-        let project = |p: Vector3<f64>| {
-            nalgebra::Vector2::new(k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy)
-        };
+        let project = |p: Vector3<f64>| nalgebra::Vector2::from(k.pixel(&p));
         let step = 0.01;
         let d =
             project(self.center + self.closing * step) - project(self.center - self.closing * step);
@@ -62,14 +60,8 @@ impl LocalBox {
         (0..3).all(|k| q[k] >= self.lo[k] && q[k] <= self.hi[k])
     }
 
-    fn corners(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
-        (0..8).map(|i| {
-            Vector3::new(
-                if i & 1 == 0 { self.lo.x } else { self.hi.x },
-                if i & 2 == 0 { self.lo.y } else { self.hi.y },
-                if i & 4 == 0 { self.lo.z } else { self.hi.z },
-            )
-        })
+    pub fn corners(&self) -> [Vector3<f64>; 8] {
+        crate::geometry::box_corners(self.lo, self.hi)
     }
 }
 
@@ -87,7 +79,7 @@ pub fn image_bounds(
             // The box reaches behind the camera: search the whole image.
             return (0, 0, cloud.width, cloud.height);
         }
-        let (u, v) = (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
+        let [u, v] = k.pixel(&p);
         (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
     }
     let clamp = |x: f64, n: usize| x.clamp(0.0, n as f64) as usize;

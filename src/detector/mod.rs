@@ -2,9 +2,12 @@
 //! It sees a [`Frame`] and nothing else: the same on a rendered frame and on
 //! a real sensor's. `Detector::detect` reads as the paper's flow diagram.
 //!
-//! Every stage-1 hypothesis goes through every later test (no short-circuit)
-//! and keeps each test's own verdict, so any combination of stages can be
-//! evaluated afterwards from the output alone.
+//! One numbering everywhere (code, CSV, reports): stage 1 is the gap test
+//! (the paper's criterion 1), stage 2 the parallel test (criterion 3), stage 3
+//! the occlusion filter (criterion 2); segmentation and ranking are steps,
+//! not stages. Every stage-1 hypothesis goes through every later test (no
+//! short-circuit) and keeps each test's own verdict, so any combination of
+//! stages can be evaluated afterwards from the output alone.
 
 pub mod boundary;
 pub mod cloud;
@@ -31,7 +34,7 @@ use std::time::Instant;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
     pub id: usize,
-    /// The segment (stage 1) it lies on.
+    /// The segment it lies on.
     pub segment: u32,
     /// 1-based rank among the valid handles (all enabled tests passed); None otherwise.
     pub rank: Option<usize>,
@@ -103,7 +106,7 @@ pub struct Detection {
     pub segmentation: segments::Segmentation,
     pub edges: edges::Edges,
     pub cloud: cloud::Cloud,
-    /// Each candidate's stage-2 hypothesis and boundary evidence, by id.
+    /// Each candidate's gap hypothesis and boundary evidence, by id.
     pub hypotheses: Vec<gap::GapHypothesis>,
     pub boundaries: Vec<boundary::BoundaryLines>,
 }
@@ -264,7 +267,7 @@ fn rank(
                 approach: (-f.normal).into(),
                 closing: f.closing.into(),
                 finger: f.finger.into(),
-                pixel: [k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy],
+                pixel: k.pixel(&c),
                 width: h.width,
                 grasp_depth: h.grasp_depth,
                 centre_offset: {

@@ -1,5 +1,5 @@
-//! Stage 4 (paper, "Finding two boundary lines", last paragraph, criterion 2):
-//! the occlusion filter. From the boundary lines (where each finger touches)
+//! Stage 3, the occlusion filter (paper, "Finding two boundary lines", last
+//! paragraph, criterion 2). From the boundary lines (where each finger touches)
 //! it builds the volume the fingers and the palm sweep along the approach,
 //! from the pre-grasp stand-off down to the grasp, beyond the local region of
 //! the gap test, and rejects the handle when cloud points lie in that path.

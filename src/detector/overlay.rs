@@ -9,8 +9,7 @@ pub use crate::sensor::canvas::{Canvas, palette};
 use nalgebra::Vector3;
 
 fn project(d: &Detection, p: Vector3<f64>) -> [f64; 2] {
-    let k = &d.cloud.intrinsics;
-    [k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy]
+    d.cloud.intrinsics.pixel(&p)
 }
 
 const PLUS: [u8; 3] = [255, 60, 40];
@@ -100,15 +99,10 @@ pub fn debug_panels(
             [255, 40, 40]
         };
         for b in super::occlusion::swept_boxes(hyp, c.contacts, &detector.hand, &detector.config) {
-            let corners: Vec<[f64; 2]> = (0..8)
-                .map(|k| {
-                    let local = Vector3::new(
-                        if k & 1 == 0 { b.lo.x } else { b.hi.x },
-                        if k & 2 == 0 { b.lo.y } else { b.hi.y },
-                        if k & 4 == 0 { b.lo.z } else { b.hi.z },
-                    );
-                    project(d, hyp.frame.to_camera(local))
-                })
+            let corners: Vec<[f64; 2]> = b
+                .corners()
+                .iter()
+                .map(|&local| project(d, hyp.frame.to_camera(local)))
                 .collect();
             for (a, b2) in [
                 (0, 1),

@@ -1,4 +1,4 @@
-//! Stage 1 (paper, "Region Growing"): smooth surface segments by region
+//! Segmentation (paper, "Region Growing"): smooth surface segments by region
 //! growing (Rabbani et al. 2006, with PCL's semantics) on the organized grid,
 //! and per segment the Darboux frame: centroid, mean normal, PCA major and
 //! minor axes, and extents along them.

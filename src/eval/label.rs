@@ -1,4 +1,4 @@
-//! The analytic label of a grasp (DESIGN.md section 6, the paper's "true
+//! The analytic label of a grasp (README, "Labels and evaluation"; the paper's "true
 //! handle"), from the true shapes of the settled scene: (1) the open hand at
 //! the grasp pose intersects nothing; (2) closing along a, both fingers meet
 //! the same object; (3) the contacts are antipodal: each contact normal lies
@@ -8,7 +8,7 @@
 use crate::geometry::collision::{Compound, Obstacle};
 use crate::scene::Scene;
 use crate::sim::trial::Grasp;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Why a grasp is no true handle.
@@ -64,13 +64,10 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         .objects
         .iter()
         .map(|o| {
-            let q = UnitQuaternion::from_quaternion(Quaternion::new(
-                o.quat[0], o.quat[1], o.quat[2], o.quat[3],
-            ));
             (
                 o.body.clone(),
                 o.def.shape(),
-                Isometry3::from_parts(Translation3::from(Vector3::from(o.pos)), q),
+                crate::geometry::pose_wxyz(o.pos, o.quat),
             )
         })
         .collect();

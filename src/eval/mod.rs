@@ -1,5 +1,8 @@
-//! Evaluation: detector handles turned into physical grasps, and (to come)
-//! labels, metrics, experiments and the nightly gate.
+//! Evaluation: detector handles turned into physical grasps (`grasp`), their
+//! analytic labels (`label`), the run over a suite (`run`) and its rows and
+//! summary (`summary`), the report and plots, experiments from a run's rows
+//! (`experiments`: ablation, weight sweep), the nightly gate (`nightly`),
+//! rates with intervals (`metrics`) and run folders (`rundir`).
 
 pub mod experiments;
 pub mod grasp;

@@ -20,6 +20,33 @@ pub fn neighbours4(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> 
     .flatten()
 }
 
+/// The eight corners of the axis-aligned box [lo, hi]; bit k of the index
+/// picks hi on axis k.
+pub fn box_corners(lo: Vector3<f64>, hi: Vector3<f64>) -> [Vector3<f64>; 8] {
+    std::array::from_fn(|i| {
+        Vector3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
+}
+
+/// A rotation from a quaternion stored (w, x, y, z), as MJCF and scene.json store it.
+pub fn quat_wxyz(q: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+/// A pose from a position and a (w, x, y, z) quaternion.
+pub fn pose_wxyz(pos: [f64; 3], quat: [f64; 4]) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(Vector3::from(pos)), quat_wxyz(quat))
+}
+
+/// A uniform draw in [0, 1) from a random stream: the top 53 bits of a u64.
+pub fn uniform(rng: &mut impl rand_chacha::rand_core::Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// The pose of a camera in OpenCV axes (x right, y down, z forward) from a
 /// MuJoCo camera frame (x right, y up, looking along -z): both flip y and z.
 pub fn world_from_camera_opencv(pos: [f64; 3], rot_row_major: [f64; 9]) -> Isometry3<f64> {

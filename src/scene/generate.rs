@@ -25,26 +25,16 @@ fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }
 
-fn unit_quat(q: [f64; 4]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
-}
-
 fn pose_of(o: &SceneObject) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::from(Vector3::from(o.pos)), unit_quat(o.quat))
+    crate::geometry::pose_wxyz(o.pos, o.quat)
 }
 
 /// Lowest point of an object at an orientation, relative to its frame origin (m).
 fn bottom(def: &ObjectDef, rotation: &UnitQuaternion<f64>) -> f64 {
     let (lo, hi) = def.bounds();
-    (0..8)
-        .map(|k| {
-            let c = Vector3::new(
-                if k & 1 == 0 { lo.x } else { hi.x },
-                if k & 2 == 0 { lo.y } else { hi.y },
-                if k & 4 == 0 { lo.z } else { hi.z },
-            );
-            (rotation * Point3::from(c)).z
-        })
+    crate::geometry::box_corners(lo, hi)
+        .iter()
+        .map(|&c| (rotation * Point3::from(c)).z)
         .fold(f64::MAX, f64::min)
 }
 
@@ -179,7 +169,7 @@ pub fn place(
 /// 1 mm above the table, rejection-sampled over the workspace free of overlap.
 pub fn place_packed(defs: Vec<ObjectDef>, rng: &mut ChaCha8Rng) -> (Vec<SceneObject>, Vec<String>) {
     place(defs, [0.17, 0.12], rng, &mut |d, r| {
-        let q = yaw(r) * unit_quat(d.rest_poses[0]);
+        let q = yaw(r) * crate::geometry::quat_wxyz(d.rest_poses[0]);
         (q, 0.001 - bottom(d, &q))
     })
 }
@@ -253,7 +243,8 @@ pub fn generate(suite: &Suite, index: usize) -> Result<Scene> {
         Mode::Single => {
             let rest_index = within / n_candidates;
             place(defs, [0.03, 0.03], &mut rng, &mut |d, r| {
-                let rest = unit_quat(d.rest_poses[rest_index % d.rest_poses.len()]);
+                let rest =
+                    crate::geometry::quat_wxyz(d.rest_poses[rest_index % d.rest_poses.len()]);
                 let q = yaw(r) * rest;
                 (q, 0.001 - bottom(d, &q))
             })

@@ -4,13 +4,7 @@
 pub mod objects;
 pub mod suite;
 
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::Rng;
-
-/// A uniform draw in [0, 1) from a ChaCha stream.
-pub(crate) fn uniform(rng: &mut ChaCha8Rng) -> f64 {
-    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
+pub(crate) use crate::geometry::uniform;
 
 pub mod generate;
 pub mod mjcf;

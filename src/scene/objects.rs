@@ -4,7 +4,7 @@
 //! and its exact parry shape, so labels use the geometry the physics uses.
 
 use crate::geometry::collision::{Compound, Primitive};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -275,10 +275,7 @@ pub fn random_primitive(rng: &mut ChaCha8Rng, index: usize) -> ObjectDef {
 
 impl ObjectDef {
     fn part_pose(p: &Part) -> Isometry3<f64> {
-        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            p.quat[0], p.quat[1], p.quat[2], p.quat[3],
-        ));
-        Isometry3::from_parts(Translation3::from(Vector3::from(p.pos)), q)
+        crate::geometry::pose_wxyz(p.pos, p.quat)
     }
 
     /// The exact shape, for collision queries.
@@ -299,12 +296,7 @@ impl ObjectDef {
         for p in &self.parts {
             let pose = Self::part_pose(p);
             let h = p.shape.half_extents();
-            for k in 0..8 {
-                let corner = Vector3::new(
-                    if k & 1 == 0 { -h.x } else { h.x },
-                    if k & 2 == 0 { -h.y } else { h.y },
-                    if k & 4 == 0 { -h.z } else { h.z },
-                );
+            for corner in crate::geometry::box_corners(-h, h) {
                 let c = pose * nalgebra::Point3::from(corner);
                 lo = lo.inf(&c.coords);
                 hi = hi.sup(&c.coords);

@@ -40,6 +40,11 @@ impl Intrinsics {
         })
     }
 
+    /// The pixel of a camera-frame point in front of the camera (z > 0; not checked).
+    pub fn pixel(&self, p: &nalgebra::Vector3<f64>) -> [f64; 2] {
+        [self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy]
+    }
+
     /// The camera-frame point at pixel (u, v) with depth z (m).
     pub fn back_project(&self, u: f64, v: f64, z: f64) -> Point3<f64> {
         Point3::new((u - self.cx) * z / self.fx, (v - self.cy) * z / self.fy, z)
@@ -92,7 +97,7 @@ impl CameraPreset {
     }
 }
 
-/// `camera.json` as written next to a frame (DESIGN.md section 4).
+/// `camera.json` as written next to a frame (README, 'Rendering a model').
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CameraFile {
     pub fx: f64,

@@ -7,7 +7,7 @@
 
 use super::Frame;
 use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 /// A depth noise model.
@@ -116,7 +116,7 @@ impl Normal {
         }
     }
     fn uniform(&mut self) -> f64 {
-        (self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        crate::geometry::uniform(&mut self.rng)
     }
     fn sample(&mut self) -> f64 {
         if let Some(s) = self.spare.take() {

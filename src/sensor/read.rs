@@ -163,7 +163,7 @@ pub fn depth_from_npy(path: &Path, bytes: &[u8]) -> Result<Raster<f32>> {
     })
 }
 
-/// `camera.json` with DESIGN.md's keys (`fx fy cx cy width height`), or the
+/// `camera.json` with our keys (`fx fy cx cy width height`), or the
 /// keys of the UCN dataset (`x_offset y_offset img_width img_height`).
 pub fn read_camera(path: &Path) -> Result<CameraFile> {
     let text = std::fs::read_to_string(path)

@@ -1,4 +1,4 @@
-//! The physics trial of one grasp (DESIGN.md section 6): from the settled
+//! The physics trial of one grasp (README, "Grasp trials"): from the settled
 //! state, the open gripper at a pre-grasp 5 cm back along the approach (a
 //! collision there fails the trial), an approach at 0.1 m/s that stops on
 //! contact, a close with the hand's force limit, a 10 cm lift and a hold.
