@@ -197,7 +197,161 @@ impl Hand {
     }
 }
 
-/// Runs one trial on `data` (left in the trial's final state) against `target`, a body name.
+/// One trial in progress: the hand, the target, and the bodies whose rise is measured.
+struct Trial<'c> {
+    hand: Hand,
+    target_body: usize,
+    /// Every object body (and the target), with its height before the trial.
+    bodies: Vec<(usize, f64)>,
+    t0: f64,
+    dt: f64,
+    config: &'c TrialConfig,
+}
+
+/// A phase either hands over to the next or ends the trial with an outcome.
+type Phase<T> = std::result::Result<T, Outcome>;
+
+impl Trial<'_> {
+    fn step(&self, data: &mut Data<'_>) -> Phase<()> {
+        data.step().map_err(|_| Outcome::Unstable)
+    }
+
+    /// The open hand teleported to the pre-grasp pose must touch nothing.
+    fn pregrasp(
+        &self,
+        data: &mut Data<'_>,
+        start: Vector3<f64>,
+        rot: &UnitQuaternion<f64>,
+        open: f64,
+    ) -> Phase<()> {
+        self.hand.teleport(data, start, rot, open);
+        if self.hand.touching(data) {
+            return Err(Outcome::PregraspCollision);
+        }
+        Ok(())
+    }
+
+    /// Moves along the approach at the trial speed, stopping on first contact;
+    /// stopping more than the tolerance short fails. Returns where it stopped.
+    fn approach(
+        &self,
+        data: &mut Data<'_>,
+        start: Vector3<f64>,
+        approach: Vector3<f64>,
+    ) -> Phase<Vector3<f64>> {
+        let travel = self.config.pregrasp_offset;
+        let mut done = 0.0;
+        while done < travel {
+            done = (done + self.config.speed * self.dt).min(travel);
+            data.set_mocap_pos(self.hand.mocap, (start + approach * done).into());
+            self.step(data)?;
+            if self.hand.touching(data) {
+                break;
+            }
+        }
+        if travel - done > self.config.approach_tolerance {
+            return Err(Outcome::ApproachCollision);
+        }
+        Ok(start + approach * done)
+    }
+
+    /// The pads' contact normals (from the pad towards the body) with `body`.
+    fn pad_touches(&self, data: &Data<'_>, body: usize) -> [Option<Vector3<f64>>; 2] {
+        let model = data.model();
+        self.hand.pads.map(|pad| {
+            data.contacts().find_map(|c| {
+                let other = if c.geom1 == pad {
+                    c.geom2
+                } else if c.geom2 == pad {
+                    c.geom1
+                } else {
+                    return None;
+                };
+                (model.geom_body(other) == body).then(|| {
+                    let n = Vector3::from(c.normal);
+                    if c.geom1 == pad { n } else { -n }
+                })
+            })
+        })
+    }
+
+    /// Closes with the force limit; returns whether a pad touched the target.
+    fn close(&self, data: &mut Data<'_>) -> Phase<bool> {
+        for &a in &self.hand.actuators {
+            data.ctrl_mut()[a] = 0.0;
+        }
+        let mut touched_target = false;
+        for _ in 0..(self.config.close_s / self.dt).round() as usize {
+            self.step(data)?;
+            // The table (world body) is no object to slip from.
+            touched_target |= self.target_body != 0
+                && self
+                    .pad_touches(data, self.target_body)
+                    .iter()
+                    .any(Option::is_some);
+        }
+        Ok(touched_target)
+    }
+
+    /// Lifts straight up at the trial speed, then holds.
+    fn lift_and_hold(&self, data: &mut Data<'_>, here: Vector3<f64>) -> Phase<()> {
+        let c = self.config;
+        let lift_steps = (c.lift / c.speed / self.dt).round() as usize;
+        for k in 1..=lift_steps {
+            let up = Vector3::z() * (c.lift * k as f64 / lift_steps as f64);
+            data.set_mocap_pos(self.hand.mocap, (here + up).into());
+            self.step(data)?;
+        }
+        for _ in 0..(c.hold_s / self.dt).round() as usize {
+            self.step(data)?;
+        }
+        Ok(())
+    }
+
+    fn rise(&self, data: &Data<'_>, body: usize) -> f64 {
+        let before = self
+            .bodies
+            .iter()
+            .find(|(b, _)| *b == body)
+            .map_or(self.bodies[0].1, |(_, z)| *z);
+        data.body_pos(body)[2] - before
+    }
+
+    fn lifted(&self, data: &Data<'_>) -> Vec<String> {
+        self.bodies
+            .iter()
+            .filter(|(b, _)| self.rise(data, *b) >= self.config.success_rise)
+            .filter_map(|(b, _)| data.model().name(ObjectKind::Body, *b))
+            .collect()
+    }
+
+    /// After the hold: success when the target came up held between both
+    /// pads (normals opposed); else what came up, or whether it was touched.
+    fn judge(&self, data: &Data<'_>, touched_target: bool) -> Outcome {
+        let lifted = self.lifted(data);
+        let target = data
+            .model()
+            .name(ObjectKind::Body, self.target_body)
+            .unwrap_or_default();
+        let held = match self.pad_touches(data, self.target_body) {
+            [Some(a), Some(b)] => a.dot(&b) < -0.5,
+            _ => false,
+        };
+        if lifted.contains(&target) && held {
+            Outcome::Success
+        } else if !lifted.is_empty() && !lifted.contains(&target) {
+            Outcome::WrongObject
+        } else if touched_target {
+            Outcome::Slipped
+        } else {
+            Outcome::NoContact
+        }
+    }
+}
+
+/// Runs one trial on `data` (left in the trial's final state) against
+/// `target`, a body name: pre-grasp, approach, close, lift and hold, each
+/// phase able to end it with its own outcome, then the judgement.
 pub fn run_trial(
     data: &mut Data<'_>,
     hand_model: &GripperModel,
@@ -216,115 +370,34 @@ pub fn run_trial(
     let (rot, goal) = (pose.rotation, pose.translation.vector);
     let approach = rot * Vector3::z();
     let start = goal - approach * config.pregrasp_offset;
-    let open = hand_model.max_opening / 2.0;
-    let t0 = data.time();
-    let bodies: Vec<usize> = (1..model.nbody())
+    let bodies = (1..model.nbody())
         .filter(|&b| {
             model
                 .name(ObjectKind::Body, b)
                 .is_some_and(|n| n.starts_with("obj_") || n == target)
         })
+        .map(|b| (b, data.body_pos(b)[2]))
         .collect();
-    let heights: Vec<f64> = bodies.iter().map(|&b| data.body_pos(b)[2]).collect();
-    let result = |data: &Data<'_>, outcome| {
-        let rise = |b: usize| {
-            data.body_pos(b)[2] - heights[bodies.iter().position(|&x| x == b).unwrap_or(0)]
-        };
-        TrialResult {
-            outcome,
-            lifted: bodies
-                .iter()
-                .filter(|&&b| rise(b) >= config.success_rise)
-                .filter_map(|&b| model.name(ObjectKind::Body, b))
-                .collect(),
-            target_rise: rise(target_body),
-            simulated_s: data.time() - t0,
-        }
+    let trial = Trial {
+        hand,
+        target_body,
+        bodies,
+        t0: data.time(),
+        dt: model.timestep(),
+        config,
     };
-    hand.teleport(data, start, &rot, open);
-    if hand.touching(data) {
-        return Ok(result(data, Outcome::PregraspCollision));
-    }
-    let step = |data: &mut Data<'_>| data.step().is_ok();
-    // Approach, stopping on contact.
-    let dt = model.timestep();
-    let travel = config.pregrasp_offset;
-    let mut done = 0.0;
-    while done < travel {
-        done = (done + config.speed * dt).min(travel);
-        data.set_mocap_pos(hand.mocap, (start + approach * done).into());
-        if !step(data) {
-            return Ok(result(data, Outcome::Unstable));
-        }
-        if hand.touching(data) {
-            break;
-        }
-    }
-    if travel - done > config.approach_tolerance {
-        return Ok(result(data, Outcome::ApproachCollision));
-    }
-    // Close with the force limit.
-    for &a in &hand.actuators {
-        data.ctrl_mut()[a] = 0.0;
-    }
-    let mut touched_target = false;
-    let pad_touches = |data: &Data<'_>, body: usize| -> [Option<Vector3<f64>>; 2] {
-        hand.pads.map(|pad| {
-            data.contacts().find_map(|c| {
-                let other = if c.geom1 == pad {
-                    c.geom2
-                } else if c.geom2 == pad {
-                    c.geom1
-                } else {
-                    return None;
-                };
-                (model.geom_body(other) == body).then(|| {
-                    let n = Vector3::from(c.normal);
-                    if c.geom1 == pad { n } else { -n } // from the pad towards the object
-                })
-            })
-        })
+    let mut phases = || -> Phase<Outcome> {
+        trial.pregrasp(data, start, &rot, hand_model.max_opening / 2.0)?;
+        let here = trial.approach(data, start, approach)?;
+        let touched_target = trial.close(data)?;
+        trial.lift_and_hold(data, here)?;
+        Ok(trial.judge(data, touched_target))
     };
-    let steps = (config.close_s / dt).round() as usize;
-    for _ in 0..steps {
-        if !step(data) {
-            return Ok(result(data, Outcome::Unstable));
-        }
-        // The table (world body) is no object to slip from.
-        touched_target |=
-            target_body != 0 && pad_touches(data, target_body).iter().any(Option::is_some);
-    }
-    // Lift and hold.
-    let here = start + approach * done;
-    let lift_steps = (config.lift / config.speed / dt).round() as usize;
-    for k in 1..=lift_steps {
-        let up = Vector3::z() * (config.lift * k as f64 / lift_steps as f64);
-        data.set_mocap_pos(hand.mocap, (here + up).into());
-        if !step(data) {
-            return Ok(result(data, Outcome::Unstable));
-        }
-    }
-    for _ in 0..(config.hold_s / dt).round() as usize {
-        if !step(data) {
-            return Ok(result(data, Outcome::Unstable));
-        }
-    }
-    let res = result(data, Outcome::Success);
-    let target_name = model
-        .name(ObjectKind::Body, target_body)
-        .unwrap_or_default();
-    let held = match pad_touches(data, target_body) {
-        [Some(a), Some(b)] => a.dot(&b) < -0.5,
-        _ => false,
-    };
-    let outcome = if res.lifted.contains(&target_name) && held {
-        Outcome::Success
-    } else if !res.lifted.is_empty() && !res.lifted.contains(&target_name) {
-        Outcome::WrongObject
-    } else if touched_target {
-        Outcome::Slipped
-    } else {
-        Outcome::NoContact
-    };
-    Ok(TrialResult { outcome, ..res })
+    let outcome = phases().unwrap_or_else(|early| early);
+    Ok(TrialResult {
+        outcome,
+        lifted: trial.lifted(data),
+        target_rise: trial.rise(data, target_body),
+        simulated_s: data.time() - trial.t0,
+    })
 }
