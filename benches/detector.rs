@@ -57,7 +57,7 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
     });
     let cl = cloud::build_cloud(frame, &config);
     let seg = segments::grow_segments(&cl, &config);
-    let hyps = gap::gap_hypotheses(&cl, &seg.segments, &hand, &config);
+    let hyps = gap::gap_hypotheses(&cl, &seg.segments, None, &hand, &config);
     let ed = edges::detect_edges(frame, &cl, &config);
     let lines: Vec<_> = hyps
         .iter()
@@ -79,7 +79,15 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
         b.iter(|| black_box(segments::grow_segments(&cl, &config)))
     });
     group.bench_function("2_gap", |b| {
-        b.iter(|| black_box(gap::gap_hypotheses(&cl, &seg.segments, &hand, &config)))
+        b.iter(|| {
+            black_box(gap::gap_hypotheses(
+                &cl,
+                &seg.segments,
+                None,
+                &hand,
+                &config,
+            ))
+        })
     });
     group.bench_function("3a_edges", |b| {
         b.iter(|| black_box(edges::detect_edges(frame, &cl, &config)))
@@ -101,7 +109,7 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
     group.bench_function("4_occlusion", |b| {
         b.iter(|| {
             for (h, l) in hyps.iter().zip(&lines) {
-                black_box(occlusion::occlusion_filter(&cl, h, l, &hand, &config));
+                black_box(occlusion::occlusion_filter(&cl, h, l, None, &hand, &config));
             }
         })
     });

@@ -3,7 +3,8 @@
 //! other: the boundary lines are not parallel and the parallel test rejects
 //! the handle, while the axis across the short side passes. (b) On a lying
 //! cylinder the lines are its two parallel silhouette edges for any axis, but
-//! an axis not perpendicular to them gets a large a_axis and a higher cost.
+//! an axis not perpendicular to them gets a large a_axis, a higher cost, and
+//! is rejected by stage 2's axis test (Fig. 3b).
 
 mod common;
 
@@ -33,7 +34,7 @@ fn axis_across_a_box_corner_is_rejected_by_the_parallel_test() {
     let offset = long_side * 0.03;
     let lines = |deg: f64| {
         let closing = rotate_about(seg.normal, short_side, deg);
-        let h = gap::hypothesis_at(&st.cloud, seg, closing, offset, &st.hand, &st.config)
+        let h = gap::hypothesis_at(&st.cloud, seg, closing, offset, None, &st.hand, &st.config)
             .expect("a hypothesis");
         boundary::boundary_lines(&st.cloud, seg, &st.edges, &h, &st.hand, &st.config)
     };
@@ -68,6 +69,7 @@ fn axis_oblique_to_a_cylinder_ranks_below_the_perpendicular_one() {
             seg,
             closing,
             Vector3::zeros(),
+            None,
             &st.hand,
             &st.config,
         )
@@ -90,7 +92,20 @@ fn axis_oblique_to_a_cylinder_ranks_below_the_perpendicular_one() {
     let (perp_lines, perp, perp_cost) = features(0.0);
     let (skew_lines, skew, skew_cost) = features(30.0);
     // Both pairs of lines are the parallel silhouette edges ...
-    assert!(perp_lines.pass_parallel && skew_lines.pass_parallel);
+    assert!(perp_lines.angle_deg.unwrap() < 3.0 && skew_lines.angle_deg.unwrap() < 3.0);
+    // ... and the Fig. 3b test keeps the perpendicular axis and rejects the
+    // one 30 degrees off the lines' normal.
+    assert!(perp_lines.pass_parallel, "{:?}", perp_lines.reason);
+    assert!(
+        !skew_lines.pass_parallel
+            && skew_lines
+                .reason
+                .as_deref()
+                .is_some_and(|r| r.contains("closing axis")),
+        "{:?}",
+        skew_lines.reason
+    );
+    assert!((skew_lines.axis_deg.unwrap() - 30.0).abs() < 6.0);
     assert!(
         perp.a_b < 0.01 && skew.a_b < 0.01,
         "a_b {} / {}",

@@ -45,6 +45,7 @@ fn switching_a_test_off_passes_exactly_what_it_rejected() {
         gap,
         parallel,
         occlusion,
+        support: true,
     };
     let all = run(on(true, true, true));
     assert!(all.len() >= 10, "only {} hypotheses", all.len());

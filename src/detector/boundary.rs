@@ -5,12 +5,13 @@
 //! one line l+ / l- is fitted per side, and the handle is rejected when the
 //! lines are not parallel within theta_r or a side has too few points.
 
-use super::cloud::{Cloud, same_surface};
+use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::edges::Edges;
 use super::gap::GapHypothesis;
-use super::segments::Segment;
-use crate::geometry::line::{Line2, fit_line};
+use super::handle::{LocalBox, pixels_in_box};
+use super::support::Support;
+use crate::geometry::line::{Line2, fit_line_robust};
 use crate::gripper::GripperModel;
 
 /// The edge point that corresponds to boundary point `i`: the first colour or
@@ -59,6 +60,9 @@ pub struct BoundaryLines {
     pub sides: [Side; 2],
     /// Angle between l+ and l- (deg), when both exist.
     pub angle_deg: Option<f64>,
+    /// Angle between the closing axis and the normal of the lines' mean
+    /// direction, in the image (deg; the paper's Fig. 3b), when both exist.
+    pub axis_deg: Option<f64>,
     /// Criterion 3's verdict (true when the stage is switched off).
     pub pass_parallel: bool,
     /// Why it failed, when it did.
@@ -71,38 +75,59 @@ impl BoundaryLines {
     }
 }
 
+/// Criterion 3 for one hypothesis. `support` keeps the table's points out
+/// of the object's silhouette.
 pub fn boundary_lines(
     cloud: &Cloud,
-    segment: &Segment,
     edges: &Edges,
     h: &GapHypothesis,
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> BoundaryLines {
     let (w, hgt) = (cloud.width, cloud.height);
     let half_len = config.boundary_half_length * hand.finger_width;
-    // E_s: on each side, the boundary point a closing finger meets first,
-    // i.e. the outermost along +a or -a, in each one-pixel-wide bin along f.
+    // E_s: on each side, in each one-pixel bin along f, the point of the
+    // object a closing finger meets first: the outermost along +a or -a of
+    // the object's points between the free gaps stage 1 found, down to where
+    // the fingers reach (its silhouette seen along the approach). Among
+    // points within a millimetre of the outermost, the highest: the edge
+    // the camera sees.
     let bin = (h.frame.center.z / cloud.intrinsics.fx).max(1e-4);
     let bins = (2.0 * half_len / bin).ceil() as usize + 1;
-    let mut outermost: [Vec<Option<(f64, usize)>>; 2] = [vec![None; bins], vec![None; bins]];
-    for &i in &segment.boundary {
-        let i = i as usize;
-        let (u, v) = (i % w, i / w);
-        if u == 0 || v == 0 || u + 1 == w || v + 1 == hgt {
-            continue; // the image border is no object edge
-        }
-        let q = h.frame.local(cloud.points[i].cast::<f64>());
-        // Sides are taken about the segment's own middle; interior boundary
-        // (holes) near it belongs to neither.
-        let alpha = q.x - h.segment_middle;
-        if q.y.abs() > half_len || alpha.abs() < h.segment_width / 4.0 {
-            continue;
-        }
-        let side = usize::from(alpha < 0.0);
-        let slot = &mut outermost[side][((q.y + half_len) / bin) as usize];
-        if slot.is_none_or(|(best, _)| alpha.abs() > best) {
-            *slot = Some((alpha.abs(), i));
+    let inner = h.width / 2.0;
+    let column = LocalBox::new(
+        (-inner, inner),
+        (-half_len, half_len),
+        (
+            h.top - h.grasp_depth.max(config.min_grasp_depth),
+            h.top + 1e-3,
+        ),
+    );
+    let object: Vec<(usize, nalgebra::Vector3<f64>)> = pixels_in_box(cloud, &h.frame, &column)
+        .into_iter()
+        .filter(|&(i, _)| {
+            let (u, v) = (i % w, i / w);
+            let inside = u > 0 && v > 0 && u + 1 < w && v + 1 < hgt; // the image border is no edge
+            inside
+                && support.is_none_or(|sp| {
+                    sp.height(&cloud.points[i].cast::<f64>()) >= config.support_distance
+                })
+        })
+        .collect();
+    let slot = |q: &nalgebra::Vector3<f64>| (((q.y + half_len) / bin) as usize).min(bins - 1);
+    let mut outermost = [vec![f64::MIN; bins], vec![f64::MIN; bins]];
+    for (_, q) in &object {
+        let side = usize::from(q.x < 0.0);
+        let o = &mut outermost[side][slot(q)];
+        *o = o.max(q.x.abs());
+    }
+    let mut chosen: [Vec<Option<(f64, usize)>>; 2] = [vec![None; bins], vec![None; bins]];
+    for &(i, q) in &object {
+        let side = usize::from(q.x < 0.0);
+        let k = slot(&q);
+        if q.x.abs() >= outermost[side][k] - 1e-3 && chosen[side][k].is_none_or(|(z, _)| q.z > z) {
+            chosen[side][k] = Some((q.z, i));
         }
     }
     let mut sides: [Side; 2] = Default::default();
@@ -110,7 +135,7 @@ pub fn boundary_lines(
     let outward_img = h.frame.closing_in_image(&cloud.intrinsics);
     for side in 0..2 {
         let sign = if side == 0 { 1.0 } else { -1.0 };
-        for &(_, i) in outermost[side].iter().flatten() {
+        for &(_, i) in chosen[side].iter().flatten() {
             sides[side].boundary_points += 1;
             // (level): L_i = 1 when a colour or depth edge corresponds to e_s;
             // (rs): E_v keeps that edge point.
@@ -118,20 +143,12 @@ pub fn boundary_lines(
                 continue;
             };
             sides[side].kept.push([(e % w) as f64, (e / w) as f64]);
-            // The finger touches the object's outermost point: the edge point
-            // when it lies on the object's surface, else e_s.
-            let (zs, ze) = (cloud.points[i].z, cloud.points[e].z);
-            let at = if ze.is_finite() && same_surface(zs, ze, config.depth_edge_ratio) {
-                e
-            } else {
-                i
-            };
-            alphas[side].push(h.frame.local(cloud.points[at].cast::<f64>()).x);
+            alphas[side].push(h.frame.local(cloud.points[i].cast::<f64>()).x);
         }
     }
     for (side, mut a) in sides.iter_mut().zip(alphas) {
         if a.len() >= config.min_line_points {
-            side.line = fit_line(&side.kept);
+            side.line = fit_line_robust(&side.kept, config.line_outlier_px);
         }
         if !a.is_empty() {
             a.sort_by(f64::total_cmp);
@@ -149,13 +166,21 @@ pub fn boundary_lines(
         ),
         _ => None,
     };
-    let reason = match angle_deg {
-        Some(angle) if angle > config.parallel_max_deg => Some(format!(
+    let axis_deg = sides[0].line.zip(sides[1].line).map(|(p, m)| {
+        let (_, a_axis) = super::cost::line_features(&p, &m, outward_img);
+        a_axis.asin().to_degrees()
+    });
+    let reason = match (angle_deg, axis_deg) {
+        (Some(angle), _) if angle > config.parallel_max_deg => Some(format!(
             "boundary lines {angle:.1} deg apart (theta_r = {})",
             config.parallel_max_deg
         )),
-        Some(_) => None,
-        None => {
+        (_, Some(axis)) if axis > config.axis_max_deg => Some(format!(
+            "closing axis {axis:.1} deg off the lines' normal (at most {})",
+            config.axis_max_deg
+        )),
+        (Some(_), _) => None,
+        (None, _) => {
             let few = |s: &Side| s.line.is_none().then_some(s.kept.len());
             let (plus, minus) = (few(&sides[0]), few(&sides[1]));
             Some(format!(
@@ -170,6 +195,7 @@ pub fn boundary_lines(
     BoundaryLines {
         sides,
         angle_deg,
+        axis_deg,
         pass_parallel,
         reason,
     }

@@ -15,6 +15,9 @@ pub struct Stages {
     pub parallel: bool,
     /// Criterion 2, the occlusion filter along the approach. (default: true)
     pub occlusion: bool,
+    /// The support model: the dominant plane is found, its segments get no
+    /// hypotheses and the space below it is solid. (default: true)
+    pub support: bool,
 }
 
 impl Default for Stages {
@@ -23,6 +26,7 @@ impl Default for Stages {
             gap: true,
             parallel: true,
             occlusion: true,
+            support: true,
         }
     }
 }
@@ -54,6 +58,24 @@ pub struct DetectorConfig {
     /// distance of their plane: the crease band where normals blur (m). (default: 0.003)
     pub plane_tolerance: f64,
 
+    // --- the support: the frame's dominant plane (RANSAC)
+    /// Inlier distance of the plane, and how close to it a segment's points
+    /// must lie to be part of the support (m). (default: 0.01)
+    pub support_distance: f64,
+    /// A segment on the support has its normal within this of the plane's (deg). (default: 15)
+    pub support_angle_deg: f64,
+    /// RANSAC iterations. (default: 200)
+    pub support_iterations: usize,
+    /// Seed of the RANSAC draws. (default: 1)
+    pub support_seed: u64,
+    /// The plane is the support only when it holds this share of the valid
+    /// points (else no support is assumed). (default: 0.2)
+    pub support_min_fraction: f64,
+    /// How close the fingers and the palm may come to the support (m). (default: 0.003)
+    pub support_clearance: f64,
+    /// A handle's centre stands at least this high above the support (m). (default: 0.01)
+    pub min_object_height: f64,
+
     // --- stage 1: the gap test (criterion 1)
     /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
     pub centres_per_axis: usize,
@@ -63,6 +85,9 @@ pub struct DetectorConfig {
     pub gap_noise_points: usize,
     /// Shallowest useful grasp: how far the fingers must reach below the top (m). (default: 0.008)
     pub min_grasp_depth: f64,
+    /// The fingers must reach this far past the object's widest part between
+    /// them (m): closing above it squeezes the object out. (default: 0.005)
+    pub widest_margin: f64,
 
     // --- stage 2: boundary lines and the parallel test (criterion 3)
     /// Gaussian sigma of the Canny pre-blur (px), as PCL's RGB Canny. (default: 1.0)
@@ -79,12 +104,19 @@ pub struct DetectorConfig {
     pub edge_radius_px: usize,
     /// ... or this far outwards: a curved surface's segment ends before its silhouette (px). (default: 8)
     pub edge_search_px: usize,
-    /// Half-length of the boundary strip along f, as a multiple of the finger width w. (default: 1.0)
+    /// Half-length of the boundary strip along f, as a multiple of the finger
+    /// width w: 0.5 is where the finger touches. (default: 0.5)
     pub boundary_half_length: f64,
+    /// The line fit drops points farther than max(this, 2.5 rms) from a first
+    /// fit, and refits (px). (default: 1.5)
+    pub line_outlier_px: f64,
     /// Fewest kept boundary points on a side to fit its line. (default: 6)
     pub min_line_points: usize,
     /// theta_r: largest angle between the two boundary lines (deg). (default: 10.0)
     pub parallel_max_deg: f64,
+    /// Fig. 3b: largest angle between the closing axis and the normal of the
+    /// boundary lines, in the image (deg). (default: 15.0)
+    pub axis_max_deg: f64,
 
     // --- stage 3: the occlusion filter (criterion 2)
     /// How far above the handle the approach sweep starts (m): the pre-grasp stand-off. (default: 0.10)
@@ -122,6 +154,14 @@ impl Default for DetectorConfig {
             gap_margin: 0.004,
             gap_noise_points: 4,
             min_grasp_depth: 0.008,
+            widest_margin: 0.005,
+            support_distance: 0.01,
+            support_angle_deg: 15.0,
+            support_iterations: 200,
+            support_seed: 1,
+            support_min_fraction: 0.2,
+            support_clearance: 0.003,
+            min_object_height: 0.01,
             canny_sigma: 1.0,
             canny_low: 40.0,
             canny_high: 100.0,
@@ -129,9 +169,11 @@ impl Default for DetectorConfig {
             curvature_edge_threshold: 0.06,
             edge_radius_px: 2,
             edge_search_px: 8,
-            boundary_half_length: 1.0,
+            boundary_half_length: 0.5,
+            line_outlier_px: 1.5,
             min_line_points: 6,
             parallel_max_deg: 10.0,
+            axis_max_deg: 15.0,
             approach_stroke: 0.10,
             occlusion_noise_points: 4,
             w1: 1.0 / 3.0,
@@ -167,7 +209,11 @@ impl DetectorConfig {
             ("canny_sigma", self.canny_sigma as f64),
             ("depth_edge_ratio", self.depth_edge_ratio as f64),
             ("boundary_half_length", self.boundary_half_length),
+            ("line_outlier_px", self.line_outlier_px),
             ("parallel_max_deg", self.parallel_max_deg),
+            ("axis_max_deg", self.axis_max_deg),
+            ("support_distance", self.support_distance),
+            ("support_angle_deg", self.support_angle_deg),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -178,6 +224,10 @@ impl DetectorConfig {
             ("gap_margin", self.gap_margin),
             ("plane_tolerance", self.plane_tolerance),
             ("min_grasp_depth", self.min_grasp_depth),
+            ("widest_margin", self.widest_margin),
+            ("support_clearance", self.support_clearance),
+            ("min_object_height", self.min_object_height),
+            ("support_min_fraction", self.support_min_fraction),
             ("approach_stroke", self.approach_stroke),
             ("w1", self.w1),
             ("w2", self.w2),

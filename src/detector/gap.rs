@@ -1,5 +1,10 @@
 //! Stage 1, the gap test (paper, "Finding The Gap", criterion 1: g > t):
-//! grasp hypotheses.
+//! grasp hypotheses, checked for the whole hand theta = (l, t, w, d) and its
+//! palm as Pas & Platt's hand search does: both fingers fit a free gap, the
+//! object between them fits the opening, the fingers reach past the object's
+//! widest part (or down to the support), and neither the fingers nor the
+//! palm enter the support's half-space or the cloud. Segments on the support
+//! get no hypotheses.
 //! The Darboux frame of a segment is (normal, PCA major, PCA minor); both
 //! in-plane axes are tried as the closing axis a, at several centres along the
 //! segment. The region examined is scaled by the segment's own width along a
@@ -11,6 +16,7 @@ use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::handle::{HandleFrame, LocalBox, points_in_box};
 use super::segments::Segment;
+use super::support::Support;
 use crate::gripper::GripperModel;
 use nalgebra::Vector3;
 
@@ -28,8 +34,15 @@ pub struct GapHypothesis {
     pub segment_middle: f64,
     /// The top of the handle region along n (m, relative to c).
     pub top: f64,
-    /// How far the fingers can reach below the top before meeting a point (m), at most l.
+    /// How far the fingers can reach below the top before meeting a point or
+    /// coming within `support_clearance` of the support (m), at most l.
     pub grasp_depth: f64,
+    /// How far they must reach: past the object's widest part (+ margin), at
+    /// least `min_grasp_depth`; less when the support comes first (m).
+    pub required_depth: f64,
+    /// Points in the palm at the grasp pose, or usize::MAX when the palm
+    /// would enter the support.
+    pub palm_points: usize,
     /// width + 2 gap_margin <= d.
     pub fits_opening: bool,
     /// Points found in the finger slabs above the handle's top, per side (+a, -a);
@@ -37,6 +50,35 @@ pub struct GapHypothesis {
     pub blocked_points: [usize; 2],
     /// Criterion 1's verdict (true when the stage is switched off).
     pub pass_gap: bool,
+}
+
+impl GapHypothesis {
+    /// Why the gap test failed, in words (None when it passed on its merits).
+    pub fn reason(&self, gap_noise_points: usize) -> Option<String> {
+        let blocked = |n: usize| n > gap_noise_points;
+        if !self.fits_opening {
+            Some(format!(
+                "gap: the object ({:.3} m) does not fit the opening",
+                self.width
+            ))
+        } else if blocked(self.blocked_points[0]) || blocked(self.blocked_points[1]) {
+            Some(format!(
+                "gap: finger slabs blocked ({} / {} points)",
+                self.blocked_points[0], self.blocked_points[1]
+            ))
+        } else if self.palm_points == usize::MAX {
+            Some("gap: the palm would enter the support".into())
+        } else if blocked(self.palm_points) {
+            Some(format!("gap: {} points in the palm", self.palm_points))
+        } else if self.grasp_depth < self.required_depth || self.grasp_depth <= 0.0 {
+            Some(format!(
+                "gap: the fingers reach {:.3} m, {:.3} m needed (past the widest part)",
+                self.grasp_depth, self.required_depth
+            ))
+        } else {
+            None
+        }
+    }
 }
 
 /// The strip of a segment where the fingers would touch: |phi - s| <= w / 2.
@@ -70,24 +112,34 @@ fn centre_offsets(extent: (f64, f64), finger_width: f64, count: usize) -> Vec<f6
         .collect()
 }
 
-/// All stage-1 hypotheses of a frame (every candidate when the gap stage is off).
+/// All stage-1 hypotheses of a frame (every candidate when the gap stage is
+/// off): none on segments that lie on the support, nor closer to it than
+/// `min_object_height`.
 pub fn gap_hypotheses(
     cloud: &Cloud,
     segments: &[Segment],
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Vec<GapHypothesis> {
     let mut out = Vec::new();
     for seg in segments {
+        if support.is_some_and(|s| s.holds(cloud, seg, config)) {
+            continue;
+        }
         let axes = [
             (seg.minor, seg.major, seg.major_extent),
             (seg.major, seg.minor, seg.minor_extent),
         ];
         for (closing, along, extent) in axes {
             for s in centre_offsets(extent, hand.finger_width, config.centres_per_axis) {
-                let Some(h) = hypothesis_at(cloud, seg, closing, along * s, hand, config) else {
+                let Some(h) = hypothesis_at(cloud, seg, closing, along * s, support, hand, config)
+                else {
                     continue;
                 };
+                if support.is_some_and(|sp| sp.height(&h.frame.center) < config.min_object_height) {
+                    continue;
+                }
                 if h.pass_gap || !config.stages.gap {
                     out.push(GapHypothesis {
                         pass_gap: h.pass_gap || !config.stages.gap,
@@ -108,6 +160,7 @@ pub fn hypothesis_at(
     seg: &Segment,
     closing: Vector3<f64>,
     offset: Vector3<f64>,
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Option<GapHypothesis> {
@@ -135,6 +188,7 @@ pub fn hypothesis_at(
         frame,
         hi - lo,
         top,
+        support,
         hand,
         config,
     ))
@@ -142,7 +196,7 @@ pub fn hypothesis_at(
 
 /// Where the free gap beside the object starts on one side, searching outwards
 /// from the segment's edge: the first run of `t + gap_margin` along a where a
-/// finger could go down at least `min_grasp_depth` without meeting a point.
+/// finger could go down at least `depth` without meeting a point.
 /// Points passed on the way (the object's own sides, creases) are the object.
 /// `(edge, reach)`: where the segment ends along a, and how far beyond it to look.
 fn gap_start(
@@ -150,7 +204,7 @@ fn gap_start(
     frame: &HandleFrame,
     (edge, reach): (f64, f64),
     sign: f64,
-    top: f64,
+    (top, depth): (f64, f64),
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Option<f64> {
@@ -167,11 +221,7 @@ fn gap_start(
     } else {
         (-edge - reach - need, -edge)
     };
-    let region = LocalBox::new(
-        alpha,
-        (-half_w, half_w),
-        (top - config.min_grasp_depth, top + l),
-    );
+    let region = LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l));
     let mut occupied = vec![0usize; bins];
     for q in points_in_box(cloud, frame, &region) {
         let k = ((q.x.abs() - edge) / bin).max(0.0) as usize;
@@ -184,14 +234,50 @@ fn gap_start(
         .map(|k| edge + k as f64 * bin)
 }
 
-/// Criterion 1 for one centre and closing axis: a free gap of at least
-/// t (+ margin) on both sides, the object between them no wider than d.
+/// Criterion 1 for one centre and closing axis. The free gaps are first
+/// sought where a finger can go `min_grasp_depth` down; when the object
+/// turns out to widen below that (the fingers would close above its widest
+/// part), they are sought again as deep as the widest part needs.
+#[allow(clippy::too_many_arguments)]
 pub fn examine_gap(
     cloud: &Cloud,
     segment: u32,
     frame: HandleFrame,
     width: f64,
     top: f64,
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> GapHypothesis {
+    let mut depth = config.min_grasp_depth;
+    loop {
+        let h = examine_gap_at(
+            cloud,
+            segment,
+            frame,
+            width,
+            (top, depth),
+            support,
+            hand,
+            config,
+        );
+        if h.pass_gap || h.required_depth <= depth + 1e-4 || depth >= hand.finger_length {
+            return h;
+        }
+        depth = h.required_depth.min(hand.finger_length);
+    }
+}
+
+/// Criterion 1 with the free gaps sought `depth` down: a free gap of at least
+/// t (+ margin) on both sides, the object between them no wider than d.
+#[allow(clippy::too_many_arguments)]
+fn examine_gap_at(
+    cloud: &Cloud,
+    segment: u32,
+    frame: HandleFrame,
+    width: f64,
+    (top, depth): (f64, f64),
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
@@ -202,8 +288,17 @@ pub fn examine_gap(
     );
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
-    let starts = [1.0, -1.0]
-        .map(|sign| gap_start(cloud, &frame, (width / 2.0, reach), sign, top, hand, config));
+    let starts = [1.0, -1.0].map(|sign| {
+        gap_start(
+            cloud,
+            &frame,
+            (width / 2.0, reach),
+            sign,
+            (top, depth),
+            hand,
+            config,
+        )
+    });
     let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
         let blocked_points = starts.map(|s| usize::from(s.is_none()));
         return GapHypothesis {
@@ -214,6 +309,8 @@ pub fn examine_gap(
             segment_middle: 0.0,
             top,
             grasp_depth: 0.0,
+            required_depth: config.min_grasp_depth,
+            palm_points: 0,
             fits_opening: false,
             blocked_points,
             pass_gap: false,
@@ -247,9 +344,52 @@ pub fn examine_gap(
             grasp_depth = grasp_depth.min(top - z);
         }
     }
+    let finger_box = |sign: f64, depth: f64| {
+        let alpha = if sign > 0.0 {
+            (inner, inner + t)
+        } else {
+            (-inner - t, -inner)
+        };
+        LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l))
+    };
+    let mut required_depth = required_depth(cloud, &frame, inner, top, support, hand, config);
+    if let Some(sp) = support {
+        // The support is solid: the fingers stop `support_clearance` above it.
+        let clear = |d: f64| {
+            [1.0, -1.0]
+                .iter()
+                .all(|&sign| sp.box_floor(&frame, &finger_box(sign, d)) >= config.support_clearance)
+        };
+        let step = 0.001;
+        let mut d = grasp_depth;
+        while d > 0.0 && !clear(d) {
+            d -= step;
+        }
+        let reaches_support = d < grasp_depth;
+        grasp_depth = d.max(0.0);
+        if reaches_support {
+            // Down to the support is as deep as any finger can go: enough.
+            required_depth = required_depth.min(grasp_depth);
+        }
+    }
+    // The palm, l above the fingertips at the grasp, must be free too.
+    let palm_bottom = top - grasp_depth + l;
+    let palm = LocalBox::new(
+        (-hand.palm_width / 2.0, hand.palm_width / 2.0),
+        (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
+        (palm_bottom, palm_bottom + hand.palm_height),
+    );
+    let palm_points =
+        if support.is_some_and(|sp| sp.box_floor(&frame, &palm) < config.support_clearance) {
+            usize::MAX
+        } else {
+            points_in_box(cloud, &frame, &palm).len()
+        };
     let fits_opening = span + 2.0 * config.gap_margin <= hand.max_opening;
     let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
-        && grasp_depth >= config.min_grasp_depth;
+        && palm_points <= config.gap_noise_points
+        && grasp_depth > 0.0
+        && grasp_depth >= required_depth;
     GapHypothesis {
         segment,
         frame,
@@ -258,8 +398,75 @@ pub fn examine_gap(
         segment_middle: -(plus - minus) / 2.0,
         top,
         grasp_depth,
+        required_depth,
+        palm_points,
         fits_opening,
         blocked_points,
         pass_gap: fits_opening && free,
     }
+}
+
+/// How deep the fingers must reach below the top: past the object's widest
+/// part between them, where its visible points are furthest out along a
+/// (the axis of a lying cylinder, the top edge of a box), plus
+/// `widest_margin`; at least `min_grasp_depth`. Support points are not the object.
+fn required_depth(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    inner: f64,
+    top: f64,
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> f64 {
+    let half_w = hand.finger_width / 2.0;
+    let column = LocalBox::new(
+        (-inner, inner),
+        (-half_w, half_w),
+        (top - hand.finger_length, top),
+    );
+    let bin = 0.002;
+    let bins = (hand.finger_length / bin).ceil() as usize + 1;
+    // Per side (+a, -a), how far out the object reaches at each depth.
+    let mut reach = [vec![f64::NAN; bins], vec![f64::NAN; bins]];
+    for q in points_in_box(cloud, frame, &column) {
+        if let Some(sp) = support
+            && sp.height(&frame.to_camera(q)) < config.support_distance
+        {
+            continue;
+        }
+        let k = (((top - q.z) / bin) as usize).min(bins - 1);
+        let r = &mut reach[usize::from(q.x < 0.0)][k];
+        *r = if r.is_nan() {
+            q.x.abs()
+        } else {
+            r.max(q.x.abs())
+        };
+    }
+    let mut required = config.min_grasp_depth;
+    for profile in &reach {
+        let seen: Vec<usize> = (0..bins).filter(|&k| !profile[k].is_nan()).collect();
+        let (Some(&first), Some(&last)) = (seen.first(), seen.last()) else {
+            continue;
+        };
+        let widest = seen.iter().map(|&k| profile[k]).fold(f64::MIN, f64::max);
+        // The shallowest depth within 2 mm of the widest: a straight side is
+        // widest at its top already.
+        let k = seen
+            .iter()
+            .copied()
+            .find(|&k| profile[k] >= widest - 0.002)
+            .unwrap_or(first);
+        // Still widening where the side goes out of view (a cylinder seen
+        // obliquely): the widest part is unseen, so the fingers go as deep
+        // as they can.
+        let unseen = last <= k + 2 && profile[k] - profile[first] > 0.002;
+        let need = if unseen {
+            hand.finger_length
+        } else {
+            (k as f64 + 1.0) * bin + config.widest_margin
+        };
+        required = required.max(need);
+    }
+    required
 }

@@ -93,6 +93,18 @@ pub fn image_bounds(
 
 /// Local coordinates of every cloud point inside a box.
 pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Vector3<f64>> {
+    pixels_in_box(cloud, frame, b)
+        .into_iter()
+        .map(|(_, q)| q)
+        .collect()
+}
+
+/// Every cloud point inside a box: its pixel index and local coordinates.
+pub fn pixels_in_box(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+) -> Vec<(usize, Vector3<f64>)> {
     let (u0, v0, u1, v1) = image_bounds(cloud, frame, b);
     let k = &cloud.intrinsics;
     // Along a row the camera ray is linear in u, so the local coordinates of
@@ -115,7 +127,7 @@ pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Ve
             if z.is_finite() {
                 let q = (a0 + b_step * j as f64) * z - d;
                 if b.contains(&q) {
-                    inside.push(q);
+                    inside.push((v * cloud.width + u0 + j, q));
                 }
             }
         }

@@ -20,6 +20,7 @@ pub mod occlusion;
 pub mod output;
 pub mod overlay;
 pub mod segments;
+pub mod support;
 
 pub use config::{DetectorConfig, Stages};
 pub use cost::Features;
@@ -45,6 +46,13 @@ pub struct Candidate {
     pub pass_occlusion: bool,
     /// Why the first failing test failed.
     pub rejected: Option<String>,
+    /// What the gap test found against this hypothesis, also when the gap
+    /// stage is switched off (None: nothing).
+    #[serde(default)]
+    pub gap_finding: Option<String>,
+    /// How deep the fingers must reach (past the widest part), m.
+    #[serde(default)]
+    pub required_depth: f64,
     /// f_c; None when a side has no boundary line (it ranks last).
     pub cost: Option<f64>,
     pub features: Option<Features>,
@@ -109,6 +117,8 @@ pub struct Detection {
     /// Each candidate's gap hypothesis and boundary evidence, by id.
     pub hypotheses: Vec<gap::GapHypothesis>,
     pub boundaries: Vec<boundary::BoundaryLines>,
+    /// The support plane, when one was found.
+    pub support: Option<support::Support>,
 }
 
 impl Detection {
@@ -149,7 +159,9 @@ impl Detector {
         timings.segments_ms = ms_since(t);
 
         let t = Instant::now();
-        let hypotheses = gap::gap_hypotheses(&cloud, &segmentation.segments, hand, cfg);
+        let support = support::find_support(&cloud, cfg);
+        let hypotheses =
+            gap::gap_hypotheses(&cloud, &segmentation.segments, support.as_ref(), hand, cfg);
         timings.gap_ms = ms_since(t);
 
         let t = Instant::now();
@@ -159,16 +171,7 @@ impl Detector {
         let t = Instant::now();
         let lines: Vec<boundary::BoundaryLines> = hypotheses
             .iter()
-            .map(|h| {
-                boundary::boundary_lines(
-                    &cloud,
-                    &segmentation.segments[h.segment as usize],
-                    &edges,
-                    h,
-                    hand,
-                    cfg,
-                )
-            })
+            .map(|h| boundary::boundary_lines(&cloud, &edges, h, support.as_ref(), hand, cfg))
             .collect();
         timings.boundary_ms = ms_since(t);
 
@@ -176,7 +179,7 @@ impl Detector {
         let occlusions: Vec<occlusion::Occlusion> = hypotheses
             .iter()
             .zip(&lines)
-            .map(|(h, l)| occlusion::occlusion_filter(&cloud, h, l, hand, cfg))
+            .map(|(h, l)| occlusion::occlusion_filter(&cloud, h, l, support.as_ref(), hand, cfg))
             .collect();
         timings.occlusion_ms = ms_since(t);
 
@@ -202,6 +205,7 @@ impl Detector {
             cloud,
             hypotheses,
             boundaries: lines,
+            support,
         }
     }
 }
@@ -225,7 +229,7 @@ fn rank(
             let f = &h.frame;
             let c = f.center;
             let rejected = if !h.pass_gap {
-                Some("gap: does not fit the opening or a finger slab is blocked".to_string())
+                h.reason(cfg.gap_noise_points)
             } else if !l.pass_parallel {
                 l.reason.clone()
             } else if !o.pass_occlusion {
@@ -261,6 +265,8 @@ fn rank(
                 pass_parallel: l.pass_parallel,
                 pass_occlusion: o.pass_occlusion,
                 rejected,
+                gap_finding: h.reason(cfg.gap_noise_points),
+                required_depth: h.required_depth,
                 cost: None,
                 features,
                 center: c.into(),

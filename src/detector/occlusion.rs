@@ -9,6 +9,7 @@ use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::gap::GapHypothesis;
 use super::handle::{LocalBox, points_in_box};
+use super::support::Support;
 use crate::gripper::GripperModel;
 
 /// Criterion 2's findings for one hypothesis.
@@ -19,6 +20,8 @@ pub struct Occlusion {
     pub contacts: [f64; 2],
     /// Points inside the swept fingers and palm.
     pub points_in_path: usize,
+    /// The swept volume would enter the support.
+    pub enters_support: bool,
     /// Criterion 2's verdict (true when the stage is switched off).
     pub pass_occlusion: bool,
 }
@@ -55,6 +58,7 @@ pub fn occlusion_filter(
     cloud: &Cloud,
     h: &GapHypothesis,
     lines: &BoundaryLines,
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Occlusion {
@@ -65,15 +69,22 @@ pub fn occlusion_filter(
         line(0).map_or(h.width / 2.0, |c| c.max(h.width / 2.0)),
         line(1).map_or(-h.width / 2.0, |c| c.min(-h.width / 2.0)),
     ];
-    let points_in_path = swept_boxes(h, contacts, hand, config)
+    let boxes = swept_boxes(h, contacts, hand, config);
+    let points_in_path = boxes
         .iter()
         .map(|b| points_in_box(cloud, &h.frame, b).len())
         .sum();
-    let pass_occlusion =
-        points_in_path <= config.occlusion_noise_points || !config.stages.occlusion;
+    let enters_support = support.is_some_and(|sp| {
+        boxes
+            .iter()
+            .any(|b| sp.box_floor(&h.frame, b) < config.support_clearance)
+    });
+    let pass_occlusion = (points_in_path <= config.occlusion_noise_points && !enters_support)
+        || !config.stages.occlusion;
     Occlusion {
         contacts,
         points_in_path,
+        enters_support,
         pass_occlusion,
     }
 }

@@ -68,6 +68,25 @@ pub fn fit_line(points: &[[f64; 2]]) -> Option<Line2> {
     })
 }
 
+/// A line fitted robustly: a first fit, then the points farther than
+/// `max(floor, 2.5 rms)` from it are dropped and the rest refitted, twice.
+pub fn fit_line_robust(points: &[[f64; 2]], floor: f64) -> Option<Line2> {
+    let mut line = fit_line(points)?;
+    for _ in 0..2 {
+        let cut = floor.max(2.5 * line.rms);
+        let inliers: Vec<[f64; 2]> = points
+            .iter()
+            .copied()
+            .filter(|&p| line.distance(p) <= cut)
+            .collect();
+        if inliers.len() == line.points {
+            break;
+        }
+        line = fit_line(&inliers)?;
+    }
+    Some(line)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,5 +107,17 @@ mod tests {
         assert!(line.rms < 0.1);
         assert!(line.distance([5.0, 10.0]) < 0.1);
         assert!(fit_line(&[[1.0, 1.0], [1.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn robust_fit_drops_outliers() {
+        let mut pts: Vec<[f64; 2]> = (0..20).map(|i| [i as f64, 0.5 * i as f64]).collect();
+        pts.push([3.0, 15.0]);
+        pts.push([15.0, -9.0]);
+        assert!(fit_line(&pts).unwrap().rms > 1.0);
+        let line = fit_line_robust(&pts, 1.0).unwrap();
+        assert_eq!(line.points, 20);
+        let u = line.direction();
+        assert!((u.y / u.x - 0.5).abs() < 1e-9);
     }
 }

@@ -1,0 +1,124 @@
+//! The support the objects stand on: the frame's dominant plane (a table, a
+//! bin's floor), found by RANSAC on the organized cloud and refined by least
+//! squares on its inliers. The paper grasps "surfaces that belong to the
+//! object": segments on the support are not objects, and the half-space
+//! below it is solid for every test of the hand.
+
+use super::cloud::Cloud;
+use super::config::DetectorConfig;
+use super::handle::{HandleFrame, LocalBox};
+use super::segments::Segment;
+use nalgebra::{Matrix3, Vector3};
+
+/// A plane n . p + offset = 0 with n the unit normal towards the camera:
+/// `height` is positive on the camera's side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Support {
+    pub normal: Vector3<f64>,
+    pub offset: f64,
+    /// Share of the frame's valid points within the inlier distance.
+    pub inlier_fraction: f64,
+}
+
+impl Support {
+    /// Signed height of a camera-frame point above the support (m).
+    pub fn height(&self, p: &Vector3<f64>) -> f64 {
+        self.normal.dot(p) + self.offset
+    }
+
+    /// The lowest height of a box given in handle coordinates.
+    pub fn box_floor(&self, frame: &HandleFrame, b: &LocalBox) -> f64 {
+        b.corners()
+            .iter()
+            .map(|&c| self.height(&frame.to_camera(c)))
+            .fold(f64::MAX, f64::min)
+    }
+
+    /// Whether a segment lies on the support: its normal within
+    /// `support_angle_deg` of the plane's and most of its points within the
+    /// inlier distance (or below it).
+    pub fn holds(&self, cloud: &Cloud, seg: &Segment, config: &DetectorConfig) -> bool {
+        let aligned =
+            seg.normal.dot(&self.normal).abs() >= config.support_angle_deg.to_radians().cos();
+        if !aligned || seg.pixels.is_empty() {
+            return false;
+        }
+        let near = seg
+            .pixels
+            .iter()
+            .filter(|&&i| {
+                self.height(&cloud.points[i as usize].cast::<f64>()) <= config.support_distance
+            })
+            .count();
+        near as f64 >= 0.8 * seg.pixels.len() as f64
+    }
+}
+
+/// SplitMix64: the seeded, portable draws of the RANSAC samples.
+fn splitmix(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The dominant plane of the cloud, or None when no plane holds at least
+/// `support_min_fraction` of the valid points (then no support is assumed).
+pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
+    if !config.stages.support {
+        return None;
+    }
+    // Every 4th valid point is plenty for a plane and keeps this fast.
+    let pts: Vec<Vector3<f64>> = cloud
+        .points
+        .iter()
+        .step_by(4)
+        .filter(|p| p.z.is_finite())
+        .map(|p| p.cast::<f64>())
+        .collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    let tol = config.support_distance;
+    let mut state = config.support_seed;
+    let mut best: Option<(usize, Vector3<f64>, f64)> = None;
+    for _ in 0..config.support_iterations {
+        let mut pick = || pts[(splitmix(&mut state) % pts.len() as u64) as usize];
+        let (a, b, c) = (pick(), pick(), pick());
+        let Some(mut n) = (b - a).cross(&(c - a)).try_normalize(1e-9) else {
+            continue;
+        };
+        if n.dot(&a) > 0.0 {
+            n = -n; // face the camera
+        }
+        let d = -n.dot(&a);
+        let inliers = pts.iter().filter(|p| (n.dot(p) + d).abs() < tol).count();
+        if best.is_none_or(|(k, _, _)| inliers > k) {
+            best = Some((inliers, n, d));
+        }
+    }
+    let (count, n, d) = best?;
+    if (count as f64) < config.support_min_fraction * pts.len() as f64 {
+        return None;
+    }
+    // Least-squares refinement: the plane through the inliers' centroid
+    // normal to their direction of least spread.
+    let inliers: Vec<&Vector3<f64>> = pts.iter().filter(|p| (n.dot(p) + d).abs() < tol).collect();
+    let centroid = inliers.iter().fold(Vector3::zeros(), |s, p| s + **p) / inliers.len() as f64;
+    let scatter = inliers.iter().fold(Matrix3::zeros(), |s, p| {
+        let q = **p - centroid;
+        s + q * q.transpose()
+    });
+    let eig = scatter.symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    let mut normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
+    if normal.dot(&centroid) > 0.0 {
+        normal = -normal;
+    }
+    Some(Support {
+        normal,
+        offset: -normal.dot(&centroid),
+        inlier_fraction: count as f64 / pts.len() as f64,
+    })
+}
