@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::detector::{
-    Detector, DetectorConfig, boundary, cloud, edges, gap, occlusion, segments,
+    Detector, DetectorConfig, boundary, cloud, edges, gap, occlusion, segments, support,
 };
 use edgegrasp::gripper::GripperModel;
 use edgegrasp::sensor::{Frame, read};
@@ -57,20 +57,12 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
     });
     let cl = cloud::build_cloud(frame, &config);
     let seg = segments::grow_segments(&cl, &config);
-    let hyps = gap::gap_hypotheses(&cl, &seg.segments, None, &hand, &config);
+    let sp = support::find_support(&cl, &config);
+    let hyps = gap::gap_hypotheses(&cl, &seg.segments, sp.as_ref(), &hand, &config);
     let ed = edges::detect_edges(frame, &cl, &config);
     let lines: Vec<_> = hyps
         .iter()
-        .map(|h| {
-            boundary::boundary_lines(
-                &cl,
-                &seg.segments[h.segment as usize],
-                &ed,
-                h,
-                &hand,
-                &config,
-            )
-        })
+        .map(|h| boundary::boundary_lines(&cl, &ed, h, sp.as_ref(), &hand, &config))
         .collect();
     group.bench_function("0_cloud_normals", |b| {
         b.iter(|| black_box(cloud::build_cloud(frame, &config)))
@@ -83,7 +75,7 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
             black_box(gap::gap_hypotheses(
                 &cl,
                 &seg.segments,
-                None,
+                sp.as_ref(),
                 &hand,
                 &config,
             ))
@@ -97,9 +89,9 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
             for h in &hyps {
                 black_box(boundary::boundary_lines(
                     &cl,
-                    &seg.segments[h.segment as usize],
                     &ed,
                     h,
+                    sp.as_ref(),
                     &hand,
                     &config,
                 ));
@@ -109,7 +101,14 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
     group.bench_function("4_occlusion", |b| {
         b.iter(|| {
             for (h, l) in hyps.iter().zip(&lines) {
-                black_box(occlusion::occlusion_filter(&cl, h, l, None, &hand, &config));
+                black_box(occlusion::occlusion_filter(
+                    &cl,
+                    h,
+                    l,
+                    sp.as_ref(),
+                    &hand,
+                    &config,
+                ));
             }
         })
     });

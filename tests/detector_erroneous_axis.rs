@@ -36,7 +36,7 @@ fn axis_across_a_box_corner_is_rejected_by_the_parallel_test() {
         let closing = rotate_about(seg.normal, short_side, deg);
         let h = gap::hypothesis_at(&st.cloud, seg, closing, offset, None, &st.hand, &st.config)
             .expect("a hypothesis");
-        boundary::boundary_lines(&st.cloud, seg, &st.edges, &h, &st.hand, &st.config)
+        boundary::boundary_lines(&st.cloud, &st.edges, &h, None, &st.hand, &st.config)
     };
     let skew = lines(40.0);
     let angle = skew.angle_deg.expect("both sides have a line");
@@ -74,7 +74,7 @@ fn axis_oblique_to_a_cylinder_ranks_below_the_perpendicular_one() {
             &st.config,
         )
         .unwrap();
-        let l = boundary::boundary_lines(&st.cloud, seg, &st.edges, &h, &st.hand, &st.config);
+        let l = boundary::boundary_lines(&st.cloud, &st.edges, &h, None, &st.hand, &st.config);
         let (plus, minus) = l.lines().expect("both silhouette lines");
         let (a_b, a_axis) = cost::line_features(
             &plus,
