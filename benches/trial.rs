@@ -21,6 +21,7 @@ fn trial(c: &mut Criterion) {
         tip: [target.pos[0], target.pos[1], top - 0.02],
         approach: [0.0, 0.0, -1.0],
         closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
     };
     let config = TrialConfig::default();
     let mut outcome = None;

@@ -37,6 +37,7 @@ fn box_across_its_short_side_is_a_true_handle() {
         tip: [0.0, 0.0, 0.015],
         approach: DOWN,
         closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
     };
     let l = label(&scene, &across, 0.5);
     assert!(l.label, "{l:?}");
@@ -68,6 +69,7 @@ fn box_across_its_short_side_is_a_true_handle() {
     // Along the long side the box is 12 cm: the open fingers (8 cm) land on it.
     let along = Grasp {
         closing: [1.0, 0.0, 0.0],
+        opening: 0.08,
         ..across
     };
     assert_eq!(
@@ -89,6 +91,7 @@ fn off_axis_grip_on_a_cylinder_is_not_antipodal() {
         tip: [0.0, 0.0, 0.055],
         approach: DOWN,
         closing: [1.0, 0.0, 0.0],
+        opening: 0.08,
     };
     let l = label(&scene, &centred, 0.5);
     assert!(l.label && (l.width.unwrap() - 0.05).abs() < 1e-3, "{l:?}");

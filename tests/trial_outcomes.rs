@@ -34,6 +34,7 @@ fn trial(xml: &str, tip: [f64; 3], approach: [f64; 3]) -> Outcome {
         tip,
         approach,
         closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
     };
     run_trial(
         &mut data,
@@ -59,6 +60,7 @@ fn box_gripped_across_its_short_side_comes_up() {
         tip: TIP,
         approach: DOWN,
         closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
     };
     assert!(
         label(&scene, &grasp, 0.5).label,
@@ -103,6 +105,7 @@ fn grasp_five_centimetres_beyond_the_box_closes_on_nothing() {
             tip: off,
             approach: DOWN,
             closing: [0.0, 1.0, 0.0],
+            opening: 0.08,
         },
         0.5,
     );

@@ -137,6 +137,11 @@ pub struct DetectorConfig {
     /// Costs this close are equally good by the paper's measure; among them the
     /// handle nearer its segment's centroid (the object's middle) ranks first. (default: 0.005)
     pub cost_resolution: f64,
+    /// A handle on the same segment as a better one, its centre within this (m) ...
+    /// (default: 0.02, the finger width)
+    pub duplicate_distance: f64,
+    /// ... and its closing axis within this (deg), nearly duplicates it and gets no rank. (default: 10)
+    pub duplicate_angle_deg: f64,
 }
 
 impl Default for DetectorConfig {
@@ -181,6 +186,8 @@ impl Default for DetectorConfig {
             w3: 1.0 / 3.0,
             c_z_min_range: 0.05,
             cost_resolution: 0.005,
+            duplicate_distance: 0.02,
+            duplicate_angle_deg: 10.0,
         }
     }
 }
@@ -233,6 +240,8 @@ impl DetectorConfig {
             ("w2", self.w2),
             ("w3", self.w3),
             ("c_z_min_range", self.c_z_min_range),
+            ("duplicate_distance", self.duplicate_distance),
+            ("duplicate_angle_deg", self.duplicate_angle_deg),
             ("canny_low", self.canny_low as f64),
         ];
         for (name, v) in non_negative {

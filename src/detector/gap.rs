@@ -198,13 +198,14 @@ pub fn hypothesis_at(
 /// from the segment's edge: the first run of `t + gap_margin` along a where a
 /// finger could go down at least `depth` without meeting a point.
 /// Points passed on the way (the object's own sides, creases) are the object.
-/// `(edge, reach)`: where the segment ends along a, and how far beyond it to look.
+/// `(edge, reach, sign)`: where the segment ends along a, how far beyond it
+/// to look, and on which side (+1 along +a, -1 along -a).
 fn gap_start(
     cloud: &Cloud,
     frame: &HandleFrame,
-    (edge, reach): (f64, f64),
-    sign: f64,
+    (edge, reach, sign): (f64, f64, f64),
     (top, depth): (f64, f64),
+    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Option<f64> {
@@ -223,7 +224,7 @@ fn gap_start(
     };
     let region = LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l));
     let mut occupied = vec![0usize; bins];
-    for q in points_in_box(cloud, frame, &region) {
+    for q in object_points(cloud, frame, &region, support, config) {
         let k = ((q.x.abs() - edge) / bin).max(0.0) as usize;
         occupied[k.min(bins - 1)] += 1;
     }
@@ -232,6 +233,22 @@ fn gap_start(
     (0..=max_start)
         .find(|&k| occupied[k..k + run].iter().sum::<usize>() <= config.gap_noise_points)
         .map(|k| edge + k as f64 * bin)
+}
+
+/// The points in a box that are not the support: the support is solid
+/// below its plane and is dealt with as such, not as points.
+fn object_points(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+    support: Option<&Support>,
+    config: &DetectorConfig,
+) -> Vec<Vector3<f64>> {
+    let mut pts = points_in_box(cloud, frame, b);
+    if let Some(sp) = support {
+        pts.retain(|q| sp.height(&frame.to_camera(*q)) >= config.support_distance);
+    }
+    pts
 }
 
 /// Criterion 1 for one centre and closing axis. The free gaps are first
@@ -292,15 +309,16 @@ fn examine_gap_at(
         gap_start(
             cloud,
             &frame,
-            (width / 2.0, reach),
-            sign,
+            (width / 2.0, reach, sign),
             (top, depth),
+            support,
             hand,
             config,
         )
     });
     let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
-        let blocked_points = starts.map(|s| usize::from(s.is_none()));
+        // No free gap on a side: say so with a blocked count above the noise allowance.
+        let blocked_points = starts.map(|s| if s.is_none() { usize::MAX } else { 0 });
         return GapHypothesis {
             segment,
             frame,
@@ -332,7 +350,7 @@ fn examine_gap_at(
             (-inner - t, -inner)
         };
         let slab = LocalBox::new(alpha, (-half_w, half_w), (top - l, top + l));
-        let mut heights: Vec<f64> = points_in_box(cloud, &frame, &slab)
+        let mut heights: Vec<f64> = object_points(cloud, &frame, &slab, support, config)
             .iter()
             .map(|q| q.z)
             .collect();
@@ -406,6 +424,11 @@ fn examine_gap_at(
     }
 }
 
+/// A side that widens by more than this (m) between the top and where it
+/// goes out of view is taken to widen further unseen: a curved side, not a
+/// straight one whose top edge the segment stops short of.
+const UNSEEN_WIDENING: f64 = 0.005;
+
 /// How deep the fingers must reach below the top: past the object's widest
 /// part between them, where its visible points are furthest out along a
 /// (the axis of a lying cylinder, the top edge of a box), plus
@@ -429,12 +452,7 @@ fn required_depth(
     let bins = (hand.finger_length / bin).ceil() as usize + 1;
     // Per side (+a, -a), how far out the object reaches at each depth.
     let mut reach = [vec![f64::NAN; bins], vec![f64::NAN; bins]];
-    for q in points_in_box(cloud, frame, &column) {
-        if let Some(sp) = support
-            && sp.height(&frame.to_camera(q)) < config.support_distance
-        {
-            continue;
-        }
+    for q in object_points(cloud, frame, &column, support, config) {
         let k = (((top - q.z) / bin) as usize).min(bins - 1);
         let r = &mut reach[usize::from(q.x < 0.0)][k];
         *r = if r.is_nan() {
@@ -460,7 +478,7 @@ fn required_depth(
         // Still widening where the side goes out of view (a cylinder seen
         // obliquely): the widest part is unseen, so the fingers go as deep
         // as they can.
-        let unseen = last <= k + 2 && profile[k] - profile[first] > 0.002;
+        let unseen = last <= k + 2 && profile[k] - profile[first] > UNSEEN_WIDENING;
         let need = if unseen {
             hand.finger_length
         } else {

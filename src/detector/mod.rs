@@ -46,6 +46,9 @@ pub struct Candidate {
     pub pass_occlusion: bool,
     /// Why the first failing test failed.
     pub rejected: Option<String>,
+    /// A valid handle that nearly duplicates a better one (its id) has no rank.
+    #[serde(default)]
+    pub duplicate_of: Option<usize>,
     /// What the gap test found against this hypothesis, also when the gap
     /// stage is switched off (None: nothing).
     #[serde(default)]
@@ -68,6 +71,9 @@ pub struct Candidate {
     pub pixel: [f64; 2],
     /// Object width along a at c (m).
     pub width: f64,
+    /// The pre-grasp opening: the width plus a gap margin each side, at most d (m).
+    #[serde(default)]
+    pub opening: f64,
     /// How far the fingers reach below the handle's top (m).
     pub grasp_depth: f64,
     /// Distance of c from its segment's centroid, in the surface (m).
@@ -87,6 +93,19 @@ impl Candidate {
     /// Passed every enabled test.
     pub fn is_valid(&self) -> bool {
         self.pass_gap && self.pass_parallel && self.pass_occlusion
+    }
+
+    /// What the ranking needs of this candidate.
+    pub fn rank_input(&self) -> cost::RankInput {
+        cost::RankInput {
+            id: self.id,
+            segment: self.segment,
+            lines: self.features.map(|f| (f.a_b, f.a_axis)),
+            c_z: self.center[2],
+            centre_offset: self.centre_offset,
+            center: self.center,
+            closing: self.closing,
+        }
     }
 }
 
@@ -190,6 +209,7 @@ impl Detector {
             &hypotheses,
             &lines,
             &occlusions,
+            hand.max_opening,
             cfg,
         );
         timings.cost_ms = ms_since(t);
@@ -217,6 +237,7 @@ fn rank(
     hypotheses: &[gap::GapHypothesis],
     lines: &[boundary::BoundaryLines],
     occlusions: &[occlusion::Occlusion],
+    hand_opening: f64,
     cfg: &DetectorConfig,
 ) -> Vec<Candidate> {
     let k = &cloud.intrinsics;
@@ -265,6 +286,7 @@ fn rank(
                 pass_parallel: l.pass_parallel,
                 pass_occlusion: o.pass_occlusion,
                 rejected,
+                duplicate_of: None,
                 gap_finding: h.reason(cfg.gap_noise_points),
                 required_depth: h.required_depth,
                 cost: None,
@@ -275,6 +297,7 @@ fn rank(
                 finger: f.finger.into(),
                 pixel: k.pixel(&c),
                 width: h.width,
+                opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
                 grasp_depth: h.grasp_depth,
                 centre_offset: {
                     let d = c - segments[h.segment as usize].centroid;
@@ -288,42 +311,29 @@ fn rank(
             }
         })
         .collect();
-    // c_z is normalised over the valid handles (over all with features when none is valid).
-    let depths = |valid_only: bool| -> Vec<f64> {
-        out.iter()
-            .filter(|c| c.features.is_some() && (!valid_only || c.is_valid()))
-            .map(|c| c.center[2])
-            .collect()
+    // c_z is normalised over the valid handles (over all with features when
+    // none is valid); the ranking is the one `ablate` and `sweep` use.
+    let params = cost::RankParams::from_config(cfg);
+    let inputs: Vec<cost::RankInput> = out.iter().map(Candidate::rank_input).collect();
+    let valid: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_valid()).collect();
+    let valid_inputs: Vec<cost::RankInput> = valid.iter().map(|&i| inputs[i]).collect();
+    let range = match cost::depth_range(&valid_inputs) {
+        (lo, hi) if lo <= hi => (lo, hi),
+        _ => cost::depth_range(&inputs),
     };
-    let zs = if depths(true).is_empty() {
-        depths(false)
-    } else {
-        depths(true)
-    };
-    let range = zs
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(lo, hi), &z| (lo.min(z), hi.max(z)));
-    for c in &mut out {
+    let all = cost::rank(&inputs, range, &params);
+    for (c, cost) in out.iter_mut().zip(all.costs) {
+        c.cost = cost;
         if let Some(f) = &mut c.features {
             f.c_z_norm = cost::normalise_depth(f.c_z, range, cfg.c_z_min_range);
-            c.cost = Some(cost::cost(f, cfg));
         }
     }
-    // Valid handles by ascending cost at `cost_resolution` (undefined cost
-    // last), then nearest the segment's middle, then by id.
-    let mut order: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_valid()).collect();
-    let bucket = |i: usize| {
-        out[i]
-            .cost
-            .map_or(i64::MAX, |c| (c / cfg.cost_resolution).floor() as i64)
-    };
-    order.sort_by(|&a, &b| {
-        (bucket(a).cmp(&bucket(b)))
-            .then(out[a].centre_offset.total_cmp(&out[b].centre_offset))
-            .then(a.cmp(&b))
-    });
-    for (r, &i) in order.iter().enumerate() {
-        out[i].rank = Some(r + 1);
+    let ranking = cost::rank(&valid_inputs, range, &params);
+    for (r, &k) in ranking.order.iter().enumerate() {
+        out[valid[k]].rank = Some(r + 1);
+    }
+    for (k, twin) in ranking.duplicate_of.into_iter().enumerate() {
+        out[valid[k]].duplicate_of = twin;
     }
     out.sort_by_key(|c| (c.rank.unwrap_or(usize::MAX), c.id));
     out

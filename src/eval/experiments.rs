@@ -4,6 +4,7 @@
 
 use super::metrics::{Rate, wilson};
 use super::summary::CandidateRow;
+use crate::detector::cost::RankParams;
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -20,7 +21,7 @@ pub fn read_candidates(path: &Path) -> Result<Vec<CandidateRow>> {
         .collect()
 }
 
-/// Cost weights (w1, w2, w3) and the c_z normalisation floor.
+/// Cost weights (w1, w2, w3).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Weights {
     pub w1: f64,
@@ -28,38 +29,25 @@ pub struct Weights {
     pub w3: f64,
 }
 
-/// The rows of one frame that survive `keep`, best first: ascending f_c with
-/// c_z normalised over the survivors (floor `c_z_min_range`), undefined cost
-/// last, then by candidate id.
+/// The rows of one frame that survive `keep`, ranked by the detector's own
+/// ranking ([`crate::detector::cost::rank`]: c_z normalised over the
+/// survivors, the cost resolution and tie rule, near duplicates dropped)
+/// with weights `w`.
 pub fn rank_frame<'a>(
     rows: &[&'a CandidateRow],
     keep: impl Fn(&CandidateRow) -> bool,
     w: Weights,
-    c_z_min_range: f64,
+    params: &RankParams,
 ) -> Vec<&'a CandidateRow> {
-    let mut kept: Vec<&CandidateRow> = rows.iter().copied().filter(|r| keep(r)).collect();
-    let with_features = |r: &&&CandidateRow| r.a_b.is_some() && r.a_axis.is_some();
-    let (lo, hi) = kept
-        .iter()
-        .filter(with_features)
-        .fold((f64::MAX, f64::MIN), |(lo, hi), r| {
-            (lo.min(r.c_z), hi.max(r.c_z))
-        });
-    let cost = |r: &CandidateRow| -> f64 {
-        match (r.a_b, r.a_axis) {
-            (Some(a_b), Some(a_axis)) => {
-                let z = crate::detector::cost::normalise_depth(r.c_z, (lo, hi), c_z_min_range);
-                w.w1 * a_b + w.w2 * a_axis + w.w3 * z
-            }
-            _ => f64::INFINITY,
-        }
+    let kept: Vec<&CandidateRow> = rows.iter().copied().filter(|r| keep(r)).collect();
+    let inputs: Vec<_> = kept.iter().map(|r| r.rank_input()).collect();
+    let p = RankParams {
+        w: [w.w1, w.w2, w.w3],
+        ..*params
     };
-    kept.sort_by(|a, b| {
-        cost(a)
-            .total_cmp(&cost(b))
-            .then(a.candidate.cmp(&b.candidate))
-    });
-    kept
+    let ranking =
+        crate::detector::cost::rank(&inputs, crate::detector::cost::depth_range(&inputs), &p);
+    ranking.order.iter().map(|&i| kept[i]).collect()
 }
 
 fn frames(rows: &[CandidateRow]) -> BTreeMap<usize, Vec<&CandidateRow>> {
@@ -71,17 +59,23 @@ fn frames(rows: &[CandidateRow]) -> BTreeMap<usize, Vec<&CandidateRow>> {
 }
 
 /// success@k pooled over frames: the top k survivors of each frame; with
-/// k = 1 a frame without a survivor counts as a failure (the robot has nothing to execute).
+/// k = 1 every one of the run's `frames` counts, and a frame without a
+/// survivor (or without any row) is a failure (the robot has nothing to execute).
 fn success_at(
     rows: &[CandidateRow],
+    frame_count: usize,
     keep: impl Fn(&CandidateRow) -> bool + Copy,
     w: Weights,
-    floor: f64,
+    params: &RankParams,
     k: usize,
 ) -> Rate {
     let (mut hits, mut tries) = (0u64, 0u64);
-    for frame in frames(rows).values() {
-        let ranked = rank_frame(frame, keep, w, floor);
+    let frames = frames(rows);
+    if k == 1 {
+        tries += frame_count.saturating_sub(frames.len()) as u64;
+    }
+    for frame in frames.values() {
+        let ranked = rank_frame(frame, keep, w, params);
         if k == 1 {
             tries += 1;
             hits += ranked.first().map_or(0, |r| r.success as u64);
@@ -107,7 +101,12 @@ pub struct AblationRow {
 }
 
 /// Precision and success@1 for gap only, gap + parallel, gap + occlusion and all three.
-pub fn ablate(rows: &[CandidateRow], w: Weights, c_z_min_range: f64) -> Vec<AblationRow> {
+pub fn ablate(
+    rows: &[CandidateRow],
+    frame_count: usize,
+    w: Weights,
+    params: &RankParams,
+) -> Vec<AblationRow> {
     let combos: [(&str, Keep); 4] = [
         ("gap", |_| true),
         ("gap+parallel", |r| r.pass_parallel == 1),
@@ -126,7 +125,7 @@ pub fn ablate(rows: &[CandidateRow], w: Weights, c_z_min_range: f64) -> Vec<Abla
                     kept.iter().filter(|r| r.label == 1).count() as u64,
                     kept.len() as u64,
                 ),
-                success_at1: success_at(rows, keep, w, c_z_min_range, 1),
+                success_at1: success_at(rows, frame_count, keep, w, params, 1),
             }
         })
         .collect()
@@ -144,7 +143,12 @@ pub struct SweepRow {
 
 /// Every (w1, w2, w3) with w_i = k_i / (steps - 1) summing to 1, ranking the
 /// valid handles (all three stages passed) of each frame.
-pub fn sweep(rows: &[CandidateRow], steps: usize, c_z_min_range: f64) -> Vec<SweepRow> {
+pub fn sweep(
+    rows: &[CandidateRow],
+    frame_count: usize,
+    steps: usize,
+    params: &RankParams,
+) -> Vec<SweepRow> {
     let n = steps.max(2) - 1;
     let valid = |r: &CandidateRow| r.pass_parallel == 1 && r.pass_occlusion == 1;
     let mut out = Vec::new();
@@ -159,8 +163,8 @@ pub fn sweep(rows: &[CandidateRow], steps: usize, c_z_min_range: f64) -> Vec<Swe
                 w1: w.w1,
                 w2: w.w2,
                 w3: w.w3,
-                at1: success_at(rows, valid, w, c_z_min_range, 1),
-                at5: success_at(rows, valid, w, c_z_min_range, 5),
+                at1: success_at(rows, frame_count, valid, w, params, 1),
+                at5: success_at(rows, frame_count, valid, w, params, 5),
             });
         }
     }
@@ -240,8 +244,8 @@ pub fn sweep_heatmap(sweep: &[SweepRow], steps: usize) -> crate::sensor::canvas:
     c
 }
 
-/// The detector's default cost weights and c_z normalisation floor.
-fn default_weights() -> (Weights, f64) {
+/// The detector's default cost weights and ranking parameters.
+fn default_ranking() -> (Weights, RankParams) {
     let d = crate::detector::DetectorConfig::default();
     (
         Weights {
@@ -249,8 +253,15 @@ fn default_weights() -> (Weights, f64) {
             w2: d.w2,
             w3: d.w3,
         },
-        d.c_z_min_range,
+        RankParams::from_config(&d),
     )
+}
+
+/// A complete run's rows and its frame count (summary.json's `scenes`).
+fn read_run(run: &Path) -> Result<(Vec<CandidateRow>, usize)> {
+    let rows = read_candidates(&run.join("candidates.csv"))?;
+    let summary = crate::eval::nightly::read_baseline(&run.join("summary.json"))?;
+    Ok((rows, summary.scenes))
 }
 
 fn csv_bytes<R: Serialize>(header: &[&str], rows: impl IntoIterator<Item = R>) -> Result<Vec<u8>> {
@@ -308,9 +319,9 @@ pub fn ablation_files(table: &[AblationRow]) -> Result<(String, Vec<u8>)> {
 /// `edgegrasp ablate`: the stage ablation of a complete run folder, added to it.
 pub fn run_ablate(run: &Path) -> Result<()> {
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
-    let rows = read_candidates(&run.join("candidates.csv"))?;
-    let (w, floor) = default_weights();
-    let (md, csv) = ablation_files(&ablate(&rows, w, floor))?;
+    let (rows, frames) = read_run(run)?;
+    let (w, params) = default_ranking();
+    let (md, csv) = ablation_files(&ablate(&rows, frames, w, &params))?;
     print!("{md}");
     dir.write("ablation.csv", &csv)?;
     dir.write("ablation.md", md.as_bytes())?;
@@ -329,9 +340,9 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
         )));
     }
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
-    let rows = read_candidates(&run.join("candidates.csv"))?;
-    let (w, floor) = default_weights();
-    let points = sweep(&rows, steps, floor);
+    let (rows, frames) = read_run(run)?;
+    let (w, params) = default_ranking();
+    let points = sweep(&rows, frames, steps, &params);
     let csv = csv_bytes(
         &[
             "w1", "w2", "w3", "at1", "at1_lo", "at1_hi", "at1_n", "at5", "at5_lo", "at5_hi",

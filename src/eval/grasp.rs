@@ -10,7 +10,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 pub const TIP_CLEARANCE: f64 = 0.005;
 
 /// The world-frame grasp of a handle: the fingertips go down the approach
-/// from c by the depth the gap test found free (at most l), less a clearance.
+/// from c by the depth the gap test found free (at most l), less a clearance,
+/// with the hand opened as far as the handle says (not the full d).
 pub fn grasp_from_handle(
     handle: &Candidate,
     world_from_camera: &Isometry3<f64>,
@@ -25,5 +26,6 @@ pub fn grasp_from_handle(
         tip: tip.into(),
         approach: approach.into(),
         closing: closing.into(),
+        opening: handle.opening.min(hand.max_opening),
     }
 }

@@ -80,7 +80,7 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         hand.finger_thickness,
         hand.finger_width,
         hand.finger_length,
-        hand.max_opening,
+        grasp.opening.clamp(0.0, hand.max_opening),
     );
     let finger_half = Vector3::new(t / 2.0, w / 2.0, l / 2.0);
     let finger_at =

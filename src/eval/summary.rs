@@ -20,13 +20,24 @@ pub struct CandidateRow {
     pub stage: u8,
     pub pass_parallel: u8,
     pub pass_occlusion: u8,
-    /// Rank among the stage-3 survivors.
+    /// Rank among the stage-3 survivors (none for a near duplicate).
     pub rank: Option<usize>,
+    /// The better handle (candidate id) this one nearly duplicates.
+    pub duplicate_of: Option<usize>,
+    /// The segment the handle lies on, and its centre's distance from the
+    /// segment's centroid (m): the ranking's tie rule and duplicate test.
+    pub segment: u32,
+    pub centre_offset: f64,
     pub cost: Option<f64>,
     pub a_b: Option<f64>,
     pub a_axis: Option<f64>,
-    /// Handle depth (m).
+    /// Handle centre c (m, camera frame; c_z is its depth) and closing axis a.
+    pub center_x: f64,
+    pub center_y: f64,
     pub c_z: f64,
+    pub closing_x: f64,
+    pub closing_y: f64,
+    pub closing_z: f64,
     pub width: f64,
     pub label: u8,
     pub label_reason: String,
@@ -56,6 +67,21 @@ fn spread(mut v: Vec<f64>) -> Spread {
     Spread {
         median: at(0.5),
         p95: at(0.95),
+    }
+}
+
+impl CandidateRow {
+    /// What the detector's ranking needs of this row.
+    pub fn rank_input(&self) -> crate::detector::cost::RankInput {
+        crate::detector::cost::RankInput {
+            id: self.candidate,
+            segment: self.segment,
+            lines: self.a_b.zip(self.a_axis),
+            c_z: self.c_z,
+            centre_offset: self.centre_offset,
+            center: [self.center_x, self.center_y, self.c_z],
+            closing: [self.closing_x, self.closing_y, self.closing_z],
+        }
     }
 }
 
@@ -94,17 +120,19 @@ pub struct Summary {
     pub suite_sha256: String,
     pub version: String,
     pub scenes: usize,
-    /// Scenes where the detector proposed nothing (left out of success@1).
+    /// Scenes where the detector proposed nothing (failed picks in success@1).
     pub frames_without_hypotheses: usize,
     /// Scenes that failed to evaluate, with why.
     pub crashed: Vec<Crash>,
     pub candidates: usize,
     /// True handles among the hypotheses that passed each stage.
     pub precision: BTreeMap<String, Rate>,
-    /// at1: the top-ranked handle of each frame with a hypothesis (a frame whose
-    /// hypotheses all failed a test fails);
+    /// at1: the top-ranked handle of every frame (a frame without a valid
+    /// handle fails: the robot has nothing to execute);
     /// at5: the top five of each frame, pooled; all: every hypothesis.
     pub success: BTreeMap<String, Rate>,
+    /// Frames with at least one valid handle.
+    pub coverage: Rate,
     pub outcomes: BTreeMap<String, usize>,
     /// Per object, precision after each stage (single-object scenes only: the paper's Table 1).
     pub per_object: BTreeMap<String, BTreeMap<String, Rate>>,
@@ -132,9 +160,12 @@ fn precision(rows: &[&CandidateRow]) -> BTreeMap<String, Rate> {
 pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) -> Summary {
     let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
     let frames = results.len();
-    // success@1 over the frames that produced a hypothesis: the frames that
-    // candidates.csv knows about, so ablate and sweep recompute the same number.
+    // success@1 over every frame: a frame without a valid handle is a failed pick.
     let acting = results.iter().filter(|s| !s.rows.is_empty()).count();
+    let covered = results
+        .iter()
+        .filter(|s| s.rows.iter().any(|r| r.rank.is_some()))
+        .count();
     let top1 = results
         .iter()
         .filter(|s| s.rows.iter().any(|r| r.rank == Some(1) && r.success == 1))
@@ -198,10 +229,11 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
         candidates: rows.len(),
         precision: precision(&rows),
         success: BTreeMap::from([
-            ("at1".to_string(), wilson(top1 as u64, acting as u64)),
+            ("at1".to_string(), wilson(top1 as u64, frames as u64)),
             ("at5".to_string(), rate(&top5, |r| r.success == 1)),
             ("all".to_string(), rate(&rows, |r| r.success == 1)),
         ]),
+        coverage: wilson(covered as u64, frames as u64),
         outcomes,
         per_object,
         timing_ms,

@@ -20,6 +20,8 @@ pub struct Grasp {
     pub approach: [f64; 3],
     /// The closing axis (unit, made perpendicular to the approach).
     pub closing: [f64; 3],
+    /// How far the fingers open for the approach (m), at most the hand's d.
+    pub opening: f64,
 }
 
 /// How a trial ended.
@@ -387,7 +389,8 @@ pub fn run_trial(
         config,
     };
     let mut phases = || -> Phase<Outcome> {
-        trial.pregrasp(data, start, &rot, hand_model.max_opening / 2.0)?;
+        let opening = grasp.opening.clamp(0.0, hand_model.max_opening);
+        trial.pregrasp(data, start, &rot, opening / 2.0)?;
         let here = trial.approach(data, start, approach)?;
         let touched_target = trial.close(data)?;
         trial.lift_and_hold(data, here)?;
