@@ -16,14 +16,16 @@ pub use crate::eval::experiments::{run_ablate as ablate, run_sweep as sweep};
 pub use crate::eval::nightly::run_nightly as nightly;
 
 fn print_files(files: &[PathBuf]) {
-    files.iter().for_each(|f| println!("  {}", f.display()));
+    files
+        .iter()
+        .for_each(|f| crate::outln!("  {}", f.display()));
 }
 
 /// `render --scene`: a generated scene with its camera and sensor noise.
 pub fn render_scene(scene: &Path, out: &Path) -> Result<()> {
     let scene = Scene::from_file(scene)?;
     let files = scene.render()?.write(out)?;
-    println!(
+    crate::outln!(
         "rendered scene {} of '{}' ({}):",
         scene.index,
         scene.suite,
@@ -57,7 +59,7 @@ pub fn render_model(
         })?;
     let (w, h) = renderer.size();
     let files = sim::write_camera_view(out, &view)?;
-    println!(
+    crate::outln!(
         "rendered camera '{camera}' of {} at {w}x{h} ({}):",
         mjcf.display(),
         mujoco::gl_backend()?
@@ -78,7 +80,7 @@ pub fn scene(suite_path: &Path, index: usize, out: &Path) -> Result<()> {
     let t = std::time::Instant::now();
     let scene = generate(&suite, index)?;
     let files = scene.write(out)?;
-    println!(
+    crate::outln!(
         "scene {index} of '{}': {} objects ({} removed), settled in {:.2} s simulated, {:.0} ms wall",
         suite.name,
         scene.objects.len(),
@@ -111,7 +113,7 @@ pub fn preview(suite_path: &Path, path: &Path, count: usize) -> Result<()> {
         .and_then(|n| n.to_str())
         .ok_or_else(|| Error::input(path, "--preview must name a PNG file"))?;
     write_files_atomically(dir, &[(name, sheet.png()?)])?;
-    println!(
+    crate::outln!(
         "contact sheet of {count} scenes of '{}': {}",
         suite.name,
         path.display()
@@ -176,7 +178,7 @@ pub fn detect(
             .collect::<Result<_>>()?;
         write_files_atomically(dir, &panels)?;
     }
-    println!(
+    crate::outln!(
         "{} valid handles of {} hypotheses on {} segments ({} valid points) in {:.1} ms",
         detection.handles().count(),
         detection.candidates.len(),
@@ -184,11 +186,11 @@ pub fn detect(
         detection.valid_points,
         detection.timings.total_ms
     );
-    println!("rank   cost    a_b  a_axis   c_z(m)  width(m)  centre (m, camera)");
+    crate::outln!("rank   cost    a_b  a_axis   c_z(m)  width(m)  centre (m, camera)");
     let show = |v: Option<f64>| v.map_or("    -".to_string(), |v| format!("{v:5.3}"));
     for c in detection.handles().take(5) {
         let f = c.features.as_ref();
-        println!(
+        crate::outln!(
             "{:>4}  {}  {}  {}  {}    {:.3}  ({:.3}, {:.3}, {:.3})",
             c.rank.unwrap_or(0),
             show(c.cost),
@@ -242,19 +244,19 @@ pub fn eval(
     }
     let files = dir.publish()?;
     let summary = &evaluation.summary;
-    println!(
+    crate::outln!(
         "{} scenes, {} candidates in {:.1} s",
         summary.scenes,
         summary.candidates,
         t.elapsed().as_secs_f64()
     );
     for (k, r) in &summary.precision {
-        println!("precision {k:<7} {r}");
+        crate::outln!("precision {k:<7} {r}");
     }
     for (k, r) in &summary.success {
-        println!("success   {k:<7} {r}");
+        crate::outln!("success   {k:<7} {r}");
     }
-    println!("outcomes  {:?}", summary.outcomes);
+    crate::outln!("outcomes  {:?}", summary.outcomes);
     for c in &summary.crashed {
         eprintln!("edgegrasp: crashed: {c}");
     }
@@ -271,8 +273,8 @@ pub fn eval(
 /// `info`: versions and the off-screen GL backend.
 pub fn info() -> Result<()> {
     mujoco::init()?;
-    println!("edgegrasp {}", env!("CARGO_PKG_VERSION"));
-    println!("MuJoCo {}", mujoco::version_string());
-    println!("off-screen GL: {}", mujoco::gl_backend()?);
+    crate::outln!("edgegrasp {}", env!("CARGO_PKG_VERSION"));
+    crate::outln!("MuJoCo {}", mujoco::version_string());
+    crate::outln!("off-screen GL: {}", mujoco::gl_backend()?);
     Ok(())
 }

@@ -6,6 +6,25 @@
 
 #![deny(unsafe_code)]
 
+/// Prints a report line to stdout; a closed pipe (`edgegrasp ... | head`)
+/// ends the report, not the program with a panic.
+#[macro_export]
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// [`outln!`] without the newline.
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
 pub mod commands;
 pub mod detector;
 pub mod error;

@@ -1,7 +1,9 @@
-//! The occlusion filter (criterion 2): a small box whose handle is clear
-//! locally (a free gap on both sides) but with a tall box beside it, where the
-//! palm would pass on the way down: the filter rejects the handle. With the
-//! tall box moved away, the same handle is accepted.
+//! The whole hand, at the grasp and on the way down. A small box whose
+//! handle is clear locally (a free gap on both sides): with a tall box beside
+//! it, where the 20 cm palm would be at the grasp, stage 1 rejects the hand
+//! (the palm does not fit); with a plate above, in the palm's path from the
+//! pre-grasp but clear of the hand at the grasp, the occlusion filter
+//! (criterion 2) rejects it; with both away, the same handle is accepted.
 
 mod common;
 
@@ -9,15 +11,19 @@ use nalgebra::{Point3, Vector3};
 
 const SMALL: &str = r#"<body name="small" pos="0 0 .015"><geom type="box" size=".06 .02 .015" rgba=".8 .2 .1 1"/></body>"#;
 
-/// The valid or rejected candidates on the small box's top face that close across its short side.
-fn small_box_handles(tall_y: f64) -> Vec<edgegrasp::detector::Candidate> {
-    // The tall box stands beside the small one along its closing axis (+y),
-    // beyond the fingers' gap but inside the palm's 20 cm width.
-    let tall = format!(
-        r#"<body name="tall" pos="0 {tall_y} .09"><geom type="box" size=".08 .02 .09" rgba=".2 .6 .3 1"/></body>"#
-    );
+/// The candidates on the small box's top face that close across its short
+/// side, with `others` in the scene (the gap stage off when `gap` is false).
+fn small_box_handles(others: &str, gap: bool) -> Vec<edgegrasp::detector::Candidate> {
     let cam = common::camera_looking_down([0.0, 0.02, 0.03], 0.6, 0.0);
-    let (view, _, detection) = common::detect_scene(&format!("{SMALL}{tall}"), &cam);
+    let view = common::render_xml(
+        &common::world(640, 480, &format!("{SMALL}{others}"), &cam.xml("cam")),
+        "cam",
+    );
+    let mut config = edgegrasp::detector::DetectorConfig::default();
+    config.stages.gap = gap;
+    let detection =
+        edgegrasp::detector::Detector::new(config, edgegrasp::gripper::GripperModel::franka_hand())
+            .detect(&view.frame);
     let camera_from_world = view.frame.world_from_camera.unwrap().inverse();
     let top = (camera_from_world * Point3::new(0.0, 0.0, 0.03)).coords;
     let across = camera_from_world.rotation * Vector3::y();
@@ -31,9 +37,30 @@ fn small_box_handles(tall_y: f64) -> Vec<edgegrasp::detector::Candidate> {
         .collect()
 }
 
+/// A tall box beside the small one along its closing axis (+y), beyond the
+/// fingers' gap but inside the palm's 20 cm width.
+const TALL: &str = r#"<body name="tall" pos="0 .085 .09"><geom type="box" size=".08 .02 .09" rgba=".2 .6 .3 1"/></body>"#;
+/// A plate 11 cm above the small box's top, off to +y: above the palm at the
+/// grasp, in its path from the pre-grasp, and out of the camera's view of the box.
+const PLATE: &str = r#"<body name="plate" pos="0 .085 .14"><geom type="box" size=".08 .02 .01" rgba=".2 .6 .3 1"/></body>"#;
+
 #[test]
-fn tall_neighbour_in_the_palms_path_rejects_the_handle() {
-    let near = small_box_handles(0.085);
+fn a_palm_that_does_not_fit_fails_stage_1() {
+    assert!(
+        small_box_handles(TALL, true).is_empty(),
+        "a hand whose palm meets the tall box passed stage 1"
+    );
+    let found = small_box_handles(TALL, false);
+    assert!(!found.is_empty(), "no hypothesis across the small box");
+    for c in &found {
+        let why = c.gap_finding.as_deref().unwrap_or("");
+        assert!(why.contains("palm"), "{why}");
+    }
+}
+
+#[test]
+fn an_obstacle_in_the_palms_path_rejects_the_handle() {
+    let near = small_box_handles(PLATE, true);
     assert!(!near.is_empty(), "no hypothesis across the small box");
     for c in &near {
         assert!(c.pass_gap, "the local gap is free");
@@ -44,7 +71,7 @@ fn tall_neighbour_in_the_palms_path_rejects_the_handle() {
         );
         assert!(c.rank.is_none());
     }
-    let far = small_box_handles(0.35);
+    let far = small_box_handles("", true);
     assert!(!far.is_empty());
     assert!(
         far.iter().all(|c| c.pass_occlusion),

@@ -3,6 +3,8 @@
 //! said, switching a test off passes exactly the candidates it rejected, the
 //! gap stage off admits more hypotheses, and each cost equals
 //! w1 a_b + w2 a_axis + w3 c_z with c_z normalised over the valid handles.
+//! (A floating plate above the clutter gives the occlusion filter something
+//! in the gripper's path that is not at the grasp.)
 
 mod common;
 
@@ -16,7 +18,8 @@ const CLUTTER: &str = r#"
   <body pos="-.1 .09 .02" euler="0 90 0"><geom type="cylinder" size=".02 .06" rgba=".9 .8 .1 1"/></body>
   <body pos=".12 -.08 .03"><geom type="box" size=".07 .06 .03" rgba=".3 .7 .3 1"/></body>
   <body pos="-.1 -.09 .1" euler="0 0 -30"><geom type="box" size=".03 .03 .1" rgba=".6 .3 .7 1"/></body>
-  <body pos="-.02 .12 .012"><geom type="box" size=".05 .012 .012" rgba=".9 .9 .9 1"/></body>"#;
+  <body pos="-.02 .12 .012"><geom type="box" size=".05 .012 .012" rgba=".9 .9 .9 1"/></body>
+  <body pos="0 .09 .16" euler="0 0 20"><geom type="box" size=".08 .02 .01" rgba=".5 .5 .5 1"/></body>"#;
 
 fn run(stages: Stages) -> Vec<Candidate> {
     let cam = common::camera_looking_down([0.0, 0.0, 0.0], 0.65, 20.0);
@@ -32,11 +35,9 @@ fn run(stages: Stages) -> Vec<Candidate> {
     c
 }
 
+/// The candidates that passed every test (ranked, or near duplicates of a ranked one).
 fn valid(c: &[Candidate]) -> BTreeSet<usize> {
-    c.iter()
-        .filter(|c| c.rank.is_some())
-        .map(|c| c.id)
-        .collect()
+    c.iter().filter(|c| c.is_valid()).map(|c| c.id).collect()
 }
 
 #[test]
@@ -109,7 +110,7 @@ fn cost_is_the_papers_formula() {
     let config = DetectorConfig::default();
     let valid_z: Vec<f64> = all
         .iter()
-        .filter(|c| c.rank.is_some() && c.features.is_some())
+        .filter(|c| c.is_valid() && c.features.is_some())
         .map(|c| c.center[2])
         .collect();
     let (lo, hi) = valid_z

@@ -99,6 +99,33 @@ fn two_runs_of_eval_on_smoke_give_identical_candidates() {
                 3
             }
         );
-        assert_eq!(r[col("rank")].is_empty(), stage != 3);
+        let duplicate = !r[col("duplicate_of")].is_empty();
+        assert_eq!(r[col("rank")].is_empty(), stage != 3 || duplicate);
     }
+    // success@1 counts every frame; ablate, from candidates.csv alone with
+    // the detector's own ranking (tie rule and duplicates included), gives
+    // the same number as the run's summary.
+    let at1 = &summary["success"]["at1"];
+    assert_eq!(at1["n"], 3);
+    let run0 = dir.path().join("run0");
+    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(["ablate", "--run", run0.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = std::fs::read_to_string(run0.join("ablation.csv")).unwrap();
+    let all = table
+        .lines()
+        .find(|l| l.starts_with("gap+parallel+occlusion,"))
+        .unwrap();
+    let fields: Vec<&str> = all.split(',').collect();
+    assert_eq!(fields[8], at1["n"].to_string(), "{all}");
+    assert!(
+        (fields[5].parse::<f64>().unwrap() - at1["rate"].as_f64().unwrap()).abs() < 1e-6,
+        "{all}"
+    );
 }

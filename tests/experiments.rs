@@ -2,18 +2,20 @@
 //! numbers worked out by hand (weights 1/3 each, c_z normalised over each
 //! frame's survivors with a 5 cm floor).
 
+use edgegrasp::detector::DetectorConfig;
+use edgegrasp::detector::cost::RankParams;
 use edgegrasp::eval::experiments::{self, Weights};
 use std::process::Command;
 
 // Frame 0: c0 and c1 pass everything; c2 fails the parallel test, c3 the occlusion test.
 // Frame 1: c0 passes everything; c1 fails both.
-const CSV: &str = "scene,object,candidate,stage,pass_parallel,pass_occlusion,rank,cost,a_b,a_axis,c_z,width,label,label_reason,outcome,success,trial_ms
-0,box,0,3,1,1,1,0.1667,0.0,0.5,0.50,0.05,1,,slipped,0,2000
-0,box,1,3,1,1,2,0.2333,0.2,0.0,0.60,0.05,1,,success,1,2000
-0,box,2,1,0,1,,,,,0.55,0.05,0,collision,success,1,2000
-0,box,3,2,1,0,,0.3333,0.0,0.0,0.70,0.05,0,not_antipodal,slipped,0,2000
-1,cup,0,3,1,1,1,0.0667,0.1,0.1,0.40,0.05,0,not_antipodal,no_contact,0,1500
-1,cup,1,1,0,0,,,0.0,0.0,0.45,0.05,1,,success,1,2000
+const CSV: &str = "scene,object,candidate,stage,pass_parallel,pass_occlusion,rank,duplicate_of,segment,centre_offset,cost,a_b,a_axis,center_x,center_y,c_z,closing_x,closing_y,closing_z,width,grasp_depth,approach_down,label,label_reason,outcome,success,trial_ms
+0,box,0,3,1,1,1,,0,0.0,0.1667,0.0,0.5,0.0,0.0,0.50,1,0,0,0.05,0.02,1.0,1,,slipped,0,2000
+0,box,1,3,1,1,2,,0,0.0,0.2333,0.2,0.0,0.1,0.0,0.60,1,0,0,0.05,0.02,1.0,1,,success,1,2000
+0,box,2,1,0,1,,,0,0.0,,,,0.2,0.0,0.55,1,0,0,0.05,0.02,1.0,0,collision,success,1,2000
+0,box,3,2,1,0,,,0,0.0,0.3333,0.0,0.0,0.3,0.0,0.70,1,0,0,0.05,0.02,1.0,0,not_antipodal,slipped,0,2000
+1,cup,0,3,1,1,1,,1,0.0,0.0667,0.1,0.1,0.0,0.0,0.40,1,0,0,0.05,0.02,1.0,0,not_antipodal,no_contact,0,1500
+1,cup,1,1,0,0,,,1,0.0,,0.0,0.0,0.1,0.0,0.45,1,0,0,0.05,0.02,1.0,1,,success,1,2000
 ";
 
 fn rows() -> Vec<edgegrasp::eval::summary::CandidateRow> {
@@ -21,6 +23,10 @@ fn rows() -> Vec<edgegrasp::eval::summary::CandidateRow> {
     let path = dir.path().join("candidates.csv");
     std::fs::write(&path, CSV).unwrap();
     experiments::read_candidates(&path).unwrap()
+}
+
+fn params() -> RankParams {
+    RankParams::from_config(&DetectorConfig::default())
 }
 
 const THIRDS: Weights = Weights {
@@ -31,7 +37,7 @@ const THIRDS: Weights = Weights {
 
 #[test]
 fn ablation_matches_the_hand_computation() {
-    let table = experiments::ablate(&rows(), THIRDS, 0.05);
+    let table = experiments::ablate(&rows(), 2, THIRDS, &params());
     let got: Vec<(&str, u64, u64, f64)> = table
         .iter()
         .map(|r| {
@@ -57,12 +63,36 @@ fn ablation_matches_the_hand_computation() {
         ]
     );
     assert!(table.iter().all(|r| r.success_at1.n == 2));
+    // A third frame that produced no hypothesis at all is a failed pick too.
+    let with_empty_frame = experiments::ablate(&rows(), 3, THIRDS, &params());
+    assert!(with_empty_frame.iter().all(|r| r.success_at1.n == 3));
+}
+
+#[test]
+fn near_duplicates_get_no_rank_in_the_experiments_either() {
+    // Frame 0's c1 moved next to c0 (same segment, 5 mm away at the same
+    // depth, same axis): at equal depth c1 is the better (f_c 0.2/3 against
+    // 0.5/3), and c0, its near duplicate, is dropped from the ranking.
+    let csv = CSV.replace(
+        "0,box,1,3,1,1,2,,0,0.0,0.2333,0.2,0.0,0.1,0.0,0.60,",
+        "0,box,1,3,1,1,2,,0,0.0,0.2333,0.2,0.0,0.005,0.0,0.50,",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("candidates.csv");
+    std::fs::write(&path, csv).unwrap();
+    let rows = experiments::read_candidates(&path).unwrap();
+    let frame0: Vec<&_> = rows.iter().filter(|r| r.scene == 0).collect();
+    let ranked = experiments::rank_frame(&frame0, |r| r.stage == 3, THIRDS, &params());
+    assert_eq!(
+        ranked.iter().map(|r| r.candidate).collect::<Vec<_>>(),
+        vec![1]
+    );
 }
 
 #[test]
 fn sweep_finds_the_weights_that_pick_the_handle_that_lifts() {
     let rows = rows();
-    let sweep = experiments::sweep(&rows, 11, 0.05);
+    let sweep = experiments::sweep(&rows, 2, 11, &params());
     assert_eq!(sweep.len(), 66);
     // Frame 0's c1 (the one that lifts) wins only when 0.5 w2 > 0.2 w1 + w3;
     // the first such grid point (w1 ascending, then w2) is (0, 0.7, 0.3).
@@ -98,9 +128,22 @@ fn sweep_finds_the_weights_that_pick_the_handle_that_lifts() {
 fn cli_writes_ablation_and_sweep_files() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
+    // A run folder as eval writes it: the rows, and a summary saying how
+    // many frames the run had (two).
+    let mut summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/results/baseline.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    summary["scenes"] = serde_json::json!(2);
+    let summary = serde_json::to_vec(&summary).unwrap();
     let publish = |csv: &str| {
         let mut dir = edgegrasp::eval::rundir::RunDir::begin(&run).unwrap();
         dir.write("candidates.csv", csv.as_bytes()).unwrap();
+        dir.write("summary.json", &summary).unwrap();
         dir.publish().unwrap();
     };
     // A folder without a manifest is no run: refused, naming the manifest.

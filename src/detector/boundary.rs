@@ -40,6 +40,26 @@ fn corresponding_edge(
     steps.filter_map(|k| at(k as f64)).find(|&j| is_edge(j))
 }
 
+/// A line fitted in the handle's surface ((phi, alpha), m), as it appears in
+/// the image at the handle's top.
+fn image_line(fit: &Line2, h: &GapHypothesis, k: &crate::sensor::Intrinsics) -> Line2 {
+    let pixel = |p: [f64; 2]| {
+        let local = nalgebra::Vector3::new(p[1], p[0], h.top);
+        k.pixel(&h.frame.to_camera(local))
+    };
+    let (start, end) = (pixel(fit.start), pixel(fit.end));
+    let d = nalgebra::Vector2::new(end[0] - start[0], end[1] - start[1]);
+    let u = d.try_normalize(1e-12).unwrap_or(nalgebra::Vector2::x());
+    Line2 {
+        point: pixel(fit.point),
+        direction: [u.x, u.y],
+        start,
+        end,
+        rms: fit.rms * k.fx / h.frame.center.z.max(1e-3),
+        points: fit.points,
+    }
+}
+
 /// The boundary evidence on one side of the handle.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Side {
@@ -131,7 +151,8 @@ pub fn boundary_lines(
         }
     }
     let mut sides: [Side; 2] = Default::default();
-    let mut alphas: [Vec<f64>; 2] = Default::default();
+    // The kept E_s in the handle's surface: (phi, alpha), metres.
+    let mut metric: [Vec<[f64; 2]>; 2] = Default::default();
     let outward_img = h.frame.closing_in_image(&cloud.intrinsics);
     for side in 0..2 {
         let sign = if side == 0 { 1.0 } else { -1.0 };
@@ -143,14 +164,22 @@ pub fn boundary_lines(
                 continue;
             };
             sides[side].kept.push([(e % w) as f64, (e / w) as f64]);
-            alphas[side].push(h.frame.local(cloud.points[i].cast::<f64>()).x);
+            let q = h.frame.local(cloud.points[i].cast::<f64>());
+            metric[side].push([q.y, q.x]);
         }
     }
-    for (side, mut a) in sides.iter_mut().zip(alphas) {
-        if a.len() >= config.min_line_points {
-            side.line = fit_line_robust(&side.kept, config.line_outlier_px);
+    // Each line is fitted to the silhouette points in the handle's surface
+    // (phi, alpha), where points the camera sees at different heights do not
+    // shift as they do in the image, then drawn into the image at the top.
+    let px_per_m = cloud.intrinsics.fx / h.frame.center.z.max(1e-3);
+    for (side, pts) in sides.iter_mut().zip(&metric) {
+        if pts.len() >= config.min_line_points
+            && let Some(fit) = fit_line_robust(pts, config.line_outlier_px / px_per_m)
+        {
+            side.line = Some(image_line(&fit, h, &cloud.intrinsics));
         }
-        if !a.is_empty() {
+        if !pts.is_empty() {
+            let mut a: Vec<f64> = pts.iter().map(|p| p[1]).collect();
             a.sort_by(f64::total_cmp);
             side.contact = Some(a[a.len() / 2]);
         }

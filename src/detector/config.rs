@@ -59,11 +59,9 @@ pub struct DetectorConfig {
     pub plane_tolerance: f64,
 
     // --- the support: the frame's dominant plane (RANSAC)
-    /// Inlier distance of the plane, and how close to it a segment's points
-    /// must lie to be part of the support (m). (default: 0.01)
+    /// Inlier distance of the plane; a segment with 80 % of its points this
+    /// close to it is part of the support (m). (default: 0.01)
     pub support_distance: f64,
-    /// A segment on the support has its normal within this of the plane's (deg). (default: 15)
-    pub support_angle_deg: f64,
     /// RANSAC iterations. (default: 200)
     pub support_iterations: usize,
     /// Seed of the RANSAC draws. (default: 1)
@@ -105,7 +103,7 @@ pub struct DetectorConfig {
     /// ... or this far outwards: a curved surface's segment ends before its silhouette (px). (default: 8)
     pub edge_search_px: usize,
     /// Half-length of the boundary strip along f, as a multiple of the finger
-    /// width w: 0.5 is where the finger touches. (default: 0.5)
+    /// width w: the finger's own width either way, for where it may land. (default: 1.0)
     pub boundary_half_length: f64,
     /// The line fit drops points farther than max(this, 2.5 rms) from a first
     /// fit, and refits (px). (default: 1.5)
@@ -135,7 +133,9 @@ pub struct DetectorConfig {
     /// depth are not ranked by millimetres of noise. (default: 0.05)
     pub c_z_min_range: f64,
     /// Costs this close are equally good by the paper's measure; among them the
-    /// handle nearer its segment's centroid (the object's middle) ranks first. (default: 0.005)
+    /// handle nearer its segment's centroid (the object's middle) ranks first.
+    /// A line fitted over the boundary strip (4 cm, about 35 px at 0.6 m) on
+    /// a noisy sensor has a direction noise near 3 deg: sin 3 deg x w2 = 0.017. (default: 0.02)
     pub cost_resolution: f64,
     /// A handle on the same segment as a better one, its centre within this (m) ...
     /// (default: 0.02, the finger width)
@@ -161,7 +161,6 @@ impl Default for DetectorConfig {
             min_grasp_depth: 0.008,
             widest_margin: 0.005,
             support_distance: 0.01,
-            support_angle_deg: 15.0,
             support_iterations: 200,
             support_seed: 1,
             support_min_fraction: 0.2,
@@ -174,7 +173,7 @@ impl Default for DetectorConfig {
             curvature_edge_threshold: 0.06,
             edge_radius_px: 2,
             edge_search_px: 8,
-            boundary_half_length: 0.5,
+            boundary_half_length: 1.0,
             line_outlier_px: 1.5,
             min_line_points: 6,
             parallel_max_deg: 10.0,
@@ -185,7 +184,7 @@ impl Default for DetectorConfig {
             w2: 1.0 / 3.0,
             w3: 1.0 / 3.0,
             c_z_min_range: 0.05,
-            cost_resolution: 0.005,
+            cost_resolution: 0.02,
             duplicate_distance: 0.02,
             duplicate_angle_deg: 10.0,
         }
@@ -220,7 +219,6 @@ impl DetectorConfig {
             ("parallel_max_deg", self.parallel_max_deg),
             ("axis_max_deg", self.axis_max_deg),
             ("support_distance", self.support_distance),
-            ("support_angle_deg", self.support_angle_deg),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -56,7 +56,9 @@ impl GapHypothesis {
     /// Why the gap test failed, in words (None when it passed on its merits).
     pub fn reason(&self, gap_noise_points: usize) -> Option<String> {
         let blocked = |n: usize| n > gap_noise_points;
-        if !self.fits_opening {
+        if self.blocked_points.contains(&usize::MAX) {
+            Some("gap: no free gap for a finger beside the object within the opening".into())
+        } else if !self.fits_opening {
             Some(format!(
                 "gap: the object ({:.3} m) does not fit the opening",
                 self.width

@@ -2,6 +2,40 @@
 //! It sees a [`Frame`] and nothing else: the same on a rendered frame and on
 //! a real sensor's. `Detector::detect` reads as the paper's flow diagram.
 //!
+//! Flow: organized cloud and normals -> the support plane (RANSAC) ->
+//! region-growing segments -> stage 1 gap hypotheses with the whole hand ->
+//! colour and depth edges -> stage 2 boundary lines, parallel and axis tests
+//! -> stage 3 occlusion filter -> cost and ranking.
+//!
+//! Departures from the paper, each for a reason:
+//! - A support model (`support.rs`): the paper assumes segments "belong to the
+//!   object"; a single frame also shows the table, so the dominant plane is
+//!   found, its segments get no hypotheses and its half-space is solid.
+//! - Stage 1 checks the whole hand theta = (l, t, w, d) and the palm at the
+//!   grasp, as Pas & Platt's hand search does, and asks the fingers to reach
+//!   past the object's widest part (or to the support), not a fixed depth:
+//!   fingers that close above a cylinder's axis squeeze it out.
+//! - The free gap is searched outwards from the segment's edge rather than
+//!   placed at it (the object's own sides and crease band are no obstacle).
+//! - Stage 2's E_s are the object's silhouette points between the free gaps
+//!   (the outermost along a in each 1-px bin along f), not the eroded
+//!   segment boundary; E_v keeps those with a corresponding colour or depth
+//!   edge (eq. rs); each line is fitted robustly in the handle's surface and
+//!   drawn at its top, and the Fig. 3b perpendicularity of the closing axis
+//!   is a verdict (`axis_max_deg`), not only the cost's a_axis.
+//! - The occlusion "mask" is built in 3-D (the fingers' and palm's swept
+//!   boxes), and the swept volume may not enter the support.
+//! - Ranking: c_z is min-max normalised over max(z range, `c_z_min_range`);
+//!   costs within `cost_resolution` tie and the handle nearer its segment's
+//!   middle wins; near duplicates (same segment, centres within a finger
+//!   width, axes within 10 deg) get no rank. `ablate` and `sweep` use the
+//!   same function (`cost::rank`).
+//! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d).
+//! - Not built: unseen space behind observed surfaces is still free for the
+//!   gap and occlusion tests (except that a side still widening where it
+//!   leaves the view is assumed to widen further), and bin walls are not
+//!   modelled apart from the dominant plane.
+//!
 //! One numbering everywhere (code, CSV, reports): stage 1 is the gap test
 //! (the paper's criterion 1), stage 2 the parallel test (criterion 3), stage 3
 //! the occlusion filter (criterion 2); segmentation and ranking are steps,

@@ -34,13 +34,11 @@ impl Support {
             .fold(f64::MAX, f64::min)
     }
 
-    /// Whether a segment lies on the support: its normal within
-    /// `support_angle_deg` of the plane's and most of its points within the
-    /// inlier distance (or below it).
+    /// Whether a segment is part of the support: most (80 %) of its points
+    /// within the inlier distance of the plane, or below it. Its normal does
+    /// not matter: on a noisy sensor a fragment of table beside an object tilts.
     pub fn holds(&self, cloud: &Cloud, seg: &Segment, config: &DetectorConfig) -> bool {
-        let aligned =
-            seg.normal.dot(&self.normal).abs() >= config.support_angle_deg.to_radians().cos();
-        if !aligned || seg.pixels.is_empty() {
+        if seg.pixels.is_empty() {
             return false;
         }
         let near = seg

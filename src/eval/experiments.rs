@@ -322,7 +322,7 @@ pub fn run_ablate(run: &Path) -> Result<()> {
     let (rows, frames) = read_run(run)?;
     let (w, params) = default_ranking();
     let (md, csv) = ablation_files(&ablate(&rows, frames, w, &params))?;
-    print!("{md}");
+    crate::out!("{md}");
     dir.write("ablation.csv", &csv)?;
     dir.write("ablation.md", md.as_bytes())?;
     dir.publish()?;
@@ -359,14 +359,22 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     let best = best(&points).ok_or_else(|| Error::Usage("empty sweep".into()))?;
     let dist =
         ((best.w1 - w.w1).powi(2) + (best.w2 - w.w2).powi(2) + (best.w3 - w.w3).powi(2)).sqrt();
-    println!(
+    crate::outln!(
         "best weights w1 = {:.2}, w2 = {:.2}, w3 = {:.2}: success@1 {}, success@5 {}; {:.2} from the default ({:.2}, {:.2}, {:.2})",
-        best.w1, best.w2, best.w3, best.at1, best.at5, dist, w.w1, w.w2, w.w3
+        best.w1,
+        best.w2,
+        best.w3,
+        best.at1,
+        best.at5,
+        dist,
+        w.w1,
+        w.w2,
+        w.w3
     );
     dir.write("sweep.csv", &csv)?;
     dir.write("sweep.png", &png)?;
     for f in dir.publish()? {
-        println!("  {}", f.display());
+        crate::outln!("  {}", f.display());
     }
     Ok(())
 }

@@ -39,7 +39,8 @@ fn successes(r: &Rate) -> u64 {
     (r.rate * r.n as f64).round() as u64
 }
 
-/// The gated metrics of a summary by name: `precision.stage1`, `success.at1`, ...
+/// The gated metrics of a summary by name: `precision.stage1`, `success.at1`,
+/// ..., `coverage`.
 pub fn metrics(s: &Summary) -> BTreeMap<String, Rate> {
     let group = |name: &str, rates: &BTreeMap<String, Rate>| {
         rates
@@ -50,6 +51,7 @@ pub fn metrics(s: &Summary) -> BTreeMap<String, Rate> {
     group("precision", &s.precision)
         .into_iter()
         .chain(group("success", &s.success))
+        .chain(std::iter::once(("coverage".to_string(), s.coverage)))
         .collect()
 }
 
@@ -231,7 +233,7 @@ pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) 
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         crate::files::write_files_atomically(parent, &[(name, json)])?;
-        println!(
+        crate::outln!(
             "wrote baseline {} ({} scenes, {} candidates)",
             baseline.display(),
             summary.scenes,
@@ -241,7 +243,7 @@ pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) 
     };
     let rows = compare(&base, summary, baseline)?;
     let md = markdown(&rows, &summary.crashed);
-    print!("{md}");
+    crate::out!("{md}");
     dir.write("comparison.md", md.as_bytes())?;
     dir.publish()?;
     let regressed: Vec<&str> = rows
@@ -250,7 +252,7 @@ pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) 
         .map(|r| r.metric.as_str())
         .collect();
     if regressed.is_empty() && summary.crashed.is_empty() {
-        println!("no significant regression against {}", baseline.display());
+        crate::outln!("no significant regression against {}", baseline.display());
         return Ok(());
     }
     let mut why = Vec::new();

@@ -209,3 +209,56 @@ pub fn outcomes_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
     }
     png(&buf)
 }
+
+/// Histograms of grasp depth and width (mm) of the stage-3 survivors:
+/// successful trials in green, failed ones stacked above in red.
+pub fn depth_width_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
+    font();
+    let kept = survivors(rows, 3);
+    let mut buf = vec![0u8; (3 * W * H) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let panels = root.split_evenly((1, 2));
+        type Quantity = fn(&CandidateRow) -> f64;
+        let quantities: [(&str, Quantity, f64); 2] = [
+            ("grasp depth (mm)", |r| 1e3 * r.grasp_depth, 60.0),
+            ("width along a (mm)", |r| 1e3 * r.width, 100.0),
+        ];
+        for (panel, (name, value, max)) in panels.iter().zip(quantities) {
+            let bins = 20usize;
+            let step = max / bins as f64;
+            let mut counts = vec![[0u32; 2]; bins];
+            for r in &kept {
+                let k = ((value(r) / step).max(0.0) as usize).min(bins - 1);
+                counts[k][usize::from(r.success == 0)] += 1;
+            }
+            let top = counts.iter().map(|c| c[0] + c[1]).max().unwrap_or(0).max(1) as f64;
+            let mut chart = ChartBuilder::on(panel)
+                .caption(format!("stage-3 survivors: {name}"), ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(40)
+                .build_cartesian_2d(0.0f64..max, 0.0f64..top * 1.1)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc(name)
+                .y_desc("handles")
+                .draw()
+                .map_err(err)?;
+            for (k, c) in counts.iter().enumerate() {
+                let x0 = k as f64 * step;
+                let (ok, bad) = (c[0] as f64, c[1] as f64);
+                chart
+                    .draw_series([
+                        Rectangle::new([(x0, 0.0), (x0 + step * 0.9, ok)], GREEN.filled()),
+                        Rectangle::new([(x0, ok), (x0 + step * 0.9, ok + bad)], RED.filled()),
+                    ])
+                    .map_err(err)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    png(&buf)
+}

@@ -2,7 +2,7 @@
 //! this run's numbers and intervals beside the paper's, and the outcomes.
 
 use super::metrics::Rate;
-use super::summary::Summary;
+use super::summary::{CandidateRow, Summary};
 
 /// The paper's Table 1: precision (%) per object after the first stage, after
 /// the parallel-line test, and overall; keyed by our analogue's name.
@@ -87,6 +87,10 @@ pub fn report_md(s: &Summary) -> String {
     ] {
         md.push_str(&format!("| {what} | {} |\n", pct(s.success.get(key))));
     }
+    md.push_str(&format!(
+        "| coverage (frames with a valid handle) | {} |\n\nsuccess@1 counts every frame: a frame without a valid handle is a failed pick.\n",
+        s.coverage
+    ));
     md.push_str("\nThe paper reports a success rate of about 95 % (real robot, its own objects).\n\n## Trial outcomes\n\n| outcome | trials | share |\n|---|---|---|\n");
     let total: usize = s.outcomes.values().sum();
     for (k, v) in &s.outcomes {
@@ -102,5 +106,57 @@ pub fn report_md(s: &Summary) -> String {
     for c in &s.crashed {
         md.push_str(&format!("\ncrashed: {c}\n"));
     }
+    md
+}
+
+/// Where the losses are, stage by stage, so the next one to attack can be
+/// read off one run: false hypotheses by label reason, failed trials by
+/// outcome, approaches from above against from the side.
+pub fn failure_breakdown(rows: &[CandidateRow]) -> String {
+    use std::collections::BTreeMap;
+    let mut md = String::from("\n## Failure breakdown\n");
+    let count = |it: &mut dyn Iterator<Item = &str>| {
+        let mut m: BTreeMap<&str, usize> = BTreeMap::new();
+        it.for_each(|k| *m.entry(k).or_insert(0) += 1);
+        m.iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    // 45 degrees from straight down separates "from above" from "from the side".
+    let from_above = |r: &CandidateRow| r.approach_down >= std::f64::consts::FRAC_1_SQRT_2;
+    md.push_str("\n| after stage | hypotheses | false, by label reason | failed trials, by outcome | from above: precision, success | from the side: precision, success |\n|---|---|---|---|---|---|\n");
+    for stage in 1..=3u8 {
+        let kept: Vec<&CandidateRow> = rows.iter().filter(|r| r.stage >= stage).collect();
+        let share = |pick: &dyn Fn(&CandidateRow) -> bool| {
+            let part: Vec<&&CandidateRow> = kept.iter().filter(|r| pick(r)).collect();
+            let n = part.len() as u64;
+            let rate = |k: usize| super::metrics::wilson(k as u64, n);
+            format!(
+                "n = {n}: {:.0} %, {:.0} %",
+                100.0 * rate(part.iter().filter(|r| r.label == 1).count()).rate,
+                100.0 * rate(part.iter().filter(|r| r.success == 1).count()).rate
+            )
+        };
+        md.push_str(&format!(
+            "| {stage} | {} | {} | {} | {} | {} |\n",
+            kept.len(),
+            count(
+                &mut kept
+                    .iter()
+                    .filter(|r| r.label == 0)
+                    .map(|r| r.label_reason.as_str())
+            ),
+            count(
+                &mut kept
+                    .iter()
+                    .filter(|r| r.success == 0)
+                    .map(|r| r.outcome.as_str())
+            ),
+            share(&|r| from_above(r)),
+            share(&|r| !from_above(r)),
+        ));
+    }
+    md.push_str("\nGrasp depth and width of the stage-3 survivors, by trial outcome: `plots/depth_width.png`.\n");
     md
 }

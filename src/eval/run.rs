@@ -166,6 +166,8 @@ fn execute(
         closing_y: c.closing[1],
         closing_z: c.closing[2],
         width: c.width,
+        grasp_depth: c.grasp_depth,
+        approach_down: -grasp.approach[2],
         label: lab.label.into(),
         label_reason: lab.failure.map_or("", |f| f.as_str()).to_string(),
         outcome: trial.outcome,
@@ -239,7 +241,8 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         ("summary.json".to_string(), json),
         (
             "report.md".to_string(),
-            super::report::report_md(&summary).into_bytes(),
+            (super::report::report_md(&summary) + &super::report::failure_breakdown(&all_rows))
+                .into_bytes(),
         ),
         (
             "plots/stages.png".to_string(),
@@ -248,6 +251,10 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         (
             "plots/outcomes.png".to_string(),
             super::plots::outcomes_plot(&all_rows)?,
+        ),
+        (
+            "plots/depth_width.png".to_string(),
+            super::plots::depth_width_plot(&all_rows)?,
         ),
     ];
     for s in results {

@@ -39,6 +39,10 @@ pub struct CandidateRow {
     pub closing_y: f64,
     pub closing_z: f64,
     pub width: f64,
+    /// How far the fingers reach below the handle's top (m).
+    pub grasp_depth: f64,
+    /// cos of the angle between the approach and straight down (1: from above).
+    pub approach_down: f64,
     pub label: u8,
     pub label_reason: String,
     pub outcome: Outcome,

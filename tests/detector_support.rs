@@ -1,0 +1,133 @@
+//! The support is a solid (issue: "handles on objects, reachable by the
+//! whole hand, deep enough to hold"). A box near the edge of a table: no
+//! hypothesis lies on the table, and no finger or palm of any hypothesis that
+//! passes stage 1 enters the table's half-space. A lying cylinder: the
+//! accepted handle's fingertips reach below its axis; a hand whose fingers
+//! are too short to get there is rejected by stage 1.
+
+mod common;
+
+use edgegrasp::detector::handle::LocalBox;
+use edgegrasp::detector::{Detector, DetectorConfig};
+use edgegrasp::gripper::GripperModel;
+use nalgebra::{Point3, Vector3};
+
+const TABLE_TOP: f64 = 0.10;
+
+/// A 50 cm table 10 cm above the ground, its edge in view, and a box 3 cm from the edge.
+fn table_and_box() -> String {
+    format!(
+        r#"<body pos="0 0 {z}"><geom type="box" size=".25 .25 .02" rgba=".55 .45 .35 1"/></body>
+<body pos=".20 0 {b}"><geom type="box" size=".02 .06 .02" rgba=".2 .3 .8 1"/></body>"#,
+        z = TABLE_TOP - 0.02,
+        b = TABLE_TOP + 0.02
+    )
+}
+
+#[test]
+fn no_hypothesis_on_the_table_and_no_hand_inside_it() {
+    let cam = common::camera_looking_down([0.12, 0.0, TABLE_TOP], 0.5, 20.0);
+    let view = common::render_xml(
+        &common::world(640, 480, &table_and_box(), &cam.xml("cam")),
+        "cam",
+    );
+    let mut config = DetectorConfig::default();
+    config.stages.gap = false; // every hypothesis, whatever stage 1 says
+    let hand = GripperModel::franka_hand();
+    let detector = Detector::new(config, hand.clone());
+    let d = detector.detect(&view.frame);
+    let pose = view.frame.world_from_camera.unwrap();
+    let support = d.support.expect("the table top is the dominant plane");
+    let up = pose.rotation * support.normal;
+    let on_table = pose.inverse() * Point3::new(0.0, 0.0, TABLE_TOP);
+    assert!(
+        up.z > 0.999 && support.height(&on_table.coords).abs() < 0.003,
+        "the support {support:?} is not the table top"
+    );
+    assert!(!d.candidates.is_empty(), "no hypothesis on the box");
+    for c in &d.candidates {
+        let world = pose * Point3::from(Vector3::from(c.center));
+        assert!(
+            world.z > TABLE_TOP + 0.01,
+            "hypothesis {} on the table: centre at z = {:.3}",
+            c.id,
+            world.z
+        );
+        if c.gap_finding.is_some() {
+            continue; // stage 1 rejects it
+        }
+        // The fingers at the grasp depth and the palm above them.
+        let h = &d.hypotheses[c.id];
+        let (t, l, half_w) = (
+            hand.finger_thickness,
+            hand.finger_length,
+            hand.finger_width / 2.0,
+        );
+        let inner = h.width / 2.0;
+        let bottom = h.top - h.grasp_depth;
+        let palm_bottom = bottom + l;
+        let boxes = [
+            LocalBox::new((inner, inner + t), (-half_w, half_w), (bottom, h.top + l)),
+            LocalBox::new((-inner - t, -inner), (-half_w, half_w), (bottom, h.top + l)),
+            LocalBox::new(
+                (-hand.palm_width / 2.0, hand.palm_width / 2.0),
+                (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
+                (palm_bottom, palm_bottom + hand.palm_height),
+            ),
+        ];
+        for b in boxes {
+            for corner in b.corners() {
+                let z = (pose * Point3::from(h.frame.to_camera(corner))).z;
+                assert!(
+                    z >= TABLE_TOP - 1e-3,
+                    "hypothesis {}: the hand reaches z = {z:.4}, inside the table",
+                    c.id
+                );
+            }
+        }
+    }
+    // With stage 1 on, the box still gets a valid handle.
+    let on = Detector::new(DetectorConfig::default(), hand).detect(&view.frame);
+    assert!(on.handles().next().is_some(), "no valid handle on the box");
+}
+
+const RADIUS: f64 = 0.025;
+
+fn lying_cylinder() -> String {
+    format!(
+        r#"<body pos="0 0 {RADIUS}" euler="0 90 20"><geom type="cylinder" size="{RADIUS} .06" rgba=".9 .8 .2 1"/></body>"#
+    )
+}
+
+#[test]
+fn fingers_reach_below_a_lying_cylinders_axis_or_stage_1_rejects_the_hand() {
+    let cam = common::camera_looking_down([0.0, 0.0, RADIUS], 0.55, 30.0);
+    let view = common::render_xml(
+        &common::world(640, 480, &lying_cylinder(), &cam.xml("cam")),
+        "cam",
+    );
+    let pose = view.frame.world_from_camera.unwrap();
+    let hand = GripperModel::franka_hand();
+    let d = Detector::new(DetectorConfig::default(), hand.clone()).detect(&view.frame);
+    let top = d
+        .handles()
+        .next()
+        .expect("a valid handle across the cylinder");
+    let tip = Vector3::from(top.center) + Vector3::from(top.approach) * top.grasp_depth;
+    let tip_z = (pose * Point3::from(tip)).z;
+    assert!(
+        tip_z < RADIUS,
+        "fingertips stop at z = {tip_z:.3}, above the axis at {RADIUS}"
+    );
+    // Fingers 1.5 cm long cannot reach below the axis from the top (2.5 cm):
+    // no hand of that kind passes stage 1.
+    let short = GripperModel {
+        finger_length: 0.015,
+        ..hand
+    };
+    let d = Detector::new(DetectorConfig::default(), short).detect(&view.frame);
+    assert!(
+        d.candidates.iter().all(|c| !c.pass_gap),
+        "a short-fingered hand passed stage 1 on the cylinder"
+    );
+}
