@@ -1,7 +1,7 @@
 //! A box lying on a table, rendered: the top-ranked handle closes across the
 //! box's short side (within 5 degrees), is centred on the top face (within
 //! 1 cm), and its two boundary lines lie on the box's two long edges (within
-//! 2 px) and are parallel.
+//! 2 px) and are parallel; also when its segment is eroded by 1 cm.
 
 mod common;
 
@@ -13,6 +13,28 @@ const YAW_DEG: f64 = 25.0;
 
 #[test]
 fn top_handle_grips_the_box_across_its_short_side() {
+    check_top_handle(edgegrasp::detector::DetectorConfig::default(), 0.0);
+}
+
+/// With the normals blurred over 2 cm (and across depth jumps) and no crease
+/// take-back, region growing stops at least 1 cm inside the top face's long
+/// edges; the boundary lines come from the object's silhouette, so they still
+/// lie on the true edges.
+#[test]
+fn an_eroded_segment_still_gets_its_lines_on_the_true_edges() {
+    let config = edgegrasp::detector::DetectorConfig {
+        normal_radius: 0.02,
+        normal_max_radius_px: 20,
+        plane_tolerance: 0.0,
+        discontinuity_ratio: 0.2,
+        ..Default::default()
+    };
+    check_top_handle(config, 0.01);
+}
+
+/// The box's top handle under `config`, whose top-face segment must stop at
+/// least `erosion` (m) inside the face's long edges.
+fn check_top_handle(config: edgegrasp::detector::DetectorConfig, erosion: f64) {
     let body = format!(
         r#"<body pos="{} {} {}" euler="0 0 {YAW_DEG}"><geom type="box" size="{} {} {}" rgba=".8 .15 .1 1"/></body>"#,
         CENTER[0], CENTER[1], CENTER[2], HALF[0], HALF[1], HALF[2]
@@ -21,7 +43,10 @@ fn top_handle_grips_the_box_across_its_short_side() {
     // parallel to the image, so c_z cannot tell its centres apart.
     let cam =
         common::camera_looking_down([CENTER[0] + 0.06, CENTER[1] - 0.04, CENTER[2]], 0.6, 0.0);
-    let (view, _, detection) = common::detect_scene(&body, &cam);
+    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
+    let detection =
+        edgegrasp::detector::Detector::new(config, edgegrasp::gripper::GripperModel::franka_hand())
+            .detect(&view.frame);
     let top = detection
         .handles()
         .next()
@@ -46,6 +71,15 @@ fn top_handle_grips_the_box_across_its_short_side() {
         off * 1e3
     );
 
+    let seg = &detection.segmentation.segments[top.segment as usize];
+    let across = seg.minor_extent.1 - seg.minor_extent.0;
+    assert!(
+        across <= 2.0 * (HALF[1] - erosion) + 1e-3,
+        "the segment spans {:.1} mm across a {:.1} mm face: not eroded by {:.1} mm",
+        across * 1e3,
+        2e3 * HALF[1],
+        erosion * 1e3
+    );
     let [plus, minus] = top.lines.expect("both boundary lines");
     let edge = |sign: f64| {
         let a = yaw * Vector3::new(-HALF[0], sign * HALF[1], 2.0 * HALF[2])
