@@ -40,6 +40,60 @@ fn corresponding_edge(
     steps.filter_map(|k| at(k as f64)).find(|&j| is_edge(j))
 }
 
+/// E_s: on each side (+a, -a), in each one-pixel bin along f, the pixel of
+/// the object a closing finger meets first: the outermost along a of the
+/// object's points between the free gaps stage 1 found, down to where the
+/// fingers reach (its silhouette seen along the approach). Among points
+/// within a millimetre of the outermost, the highest: the edge the camera sees.
+fn silhouette(
+    cloud: &Cloud,
+    h: &GapHypothesis,
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> [Vec<Option<(f64, usize)>>; 2] {
+    let (w, hgt) = (cloud.width, cloud.height);
+    let half_len = config.boundary_half_length * hand.finger_width;
+    let bin = (h.frame.center.z / cloud.intrinsics.fx).max(1e-4);
+    let bins = (2.0 * half_len / bin).ceil() as usize + 1;
+    let inner = h.width / 2.0;
+    let column = LocalBox::new(
+        (-inner, inner),
+        (-half_len, half_len),
+        (
+            h.top - h.grasp_depth.max(config.min_grasp_depth),
+            h.top + 1e-3,
+        ),
+    );
+    let object: Vec<(usize, nalgebra::Vector3<f64>)> = pixels_in_box(cloud, &h.frame, &column)
+        .into_iter()
+        .filter(|&(i, _)| {
+            let (u, v) = (i % w, i / w);
+            let inside = u > 0 && v > 0 && u + 1 < w && v + 1 < hgt; // the image border is no edge
+            inside
+                && support.is_none_or(|sp| {
+                    sp.height(&cloud.points[i].cast::<f64>()) >= config.support_distance
+                })
+        })
+        .collect();
+    let slot = |q: &nalgebra::Vector3<f64>| (((q.y + half_len) / bin) as usize).min(bins - 1);
+    let mut outermost = [vec![f64::MIN; bins], vec![f64::MIN; bins]];
+    for (_, q) in &object {
+        let side = usize::from(q.x < 0.0);
+        let o = &mut outermost[side][slot(q)];
+        *o = o.max(q.x.abs());
+    }
+    let mut chosen: [Vec<Option<(f64, usize)>>; 2] = [vec![None; bins], vec![None; bins]];
+    for &(i, q) in &object {
+        let side = usize::from(q.x < 0.0);
+        let k = slot(&q);
+        if q.x.abs() >= outermost[side][k] - 1e-3 && chosen[side][k].is_none_or(|(z, _)| q.z > z) {
+            chosen[side][k] = Some((q.z, i));
+        }
+    }
+    chosen
+}
+
 /// A line fitted in the handle's surface ((phi, alpha), m), as it appears in
 /// the image at the handle's top.
 fn image_line(fit: &Line2, h: &GapHypothesis, k: &crate::sensor::Intrinsics) -> Line2 {
@@ -106,50 +160,7 @@ pub fn boundary_lines(
     config: &DetectorConfig,
 ) -> BoundaryLines {
     let (w, hgt) = (cloud.width, cloud.height);
-    let half_len = config.boundary_half_length * hand.finger_width;
-    // E_s: on each side, in each one-pixel bin along f, the point of the
-    // object a closing finger meets first: the outermost along +a or -a of
-    // the object's points between the free gaps stage 1 found, down to where
-    // the fingers reach (its silhouette seen along the approach). Among
-    // points within a millimetre of the outermost, the highest: the edge
-    // the camera sees.
-    let bin = (h.frame.center.z / cloud.intrinsics.fx).max(1e-4);
-    let bins = (2.0 * half_len / bin).ceil() as usize + 1;
-    let inner = h.width / 2.0;
-    let column = LocalBox::new(
-        (-inner, inner),
-        (-half_len, half_len),
-        (
-            h.top - h.grasp_depth.max(config.min_grasp_depth),
-            h.top + 1e-3,
-        ),
-    );
-    let object: Vec<(usize, nalgebra::Vector3<f64>)> = pixels_in_box(cloud, &h.frame, &column)
-        .into_iter()
-        .filter(|&(i, _)| {
-            let (u, v) = (i % w, i / w);
-            let inside = u > 0 && v > 0 && u + 1 < w && v + 1 < hgt; // the image border is no edge
-            inside
-                && support.is_none_or(|sp| {
-                    sp.height(&cloud.points[i].cast::<f64>()) >= config.support_distance
-                })
-        })
-        .collect();
-    let slot = |q: &nalgebra::Vector3<f64>| (((q.y + half_len) / bin) as usize).min(bins - 1);
-    let mut outermost = [vec![f64::MIN; bins], vec![f64::MIN; bins]];
-    for (_, q) in &object {
-        let side = usize::from(q.x < 0.0);
-        let o = &mut outermost[side][slot(q)];
-        *o = o.max(q.x.abs());
-    }
-    let mut chosen: [Vec<Option<(f64, usize)>>; 2] = [vec![None; bins], vec![None; bins]];
-    for &(i, q) in &object {
-        let side = usize::from(q.x < 0.0);
-        let k = slot(&q);
-        if q.x.abs() >= outermost[side][k] - 1e-3 && chosen[side][k].is_none_or(|(z, _)| q.z > z) {
-            chosen[side][k] = Some((q.z, i));
-        }
-    }
+    let chosen = silhouette(cloud, h, support, hand, config);
     let mut sides: [Side; 2] = Default::default();
     // The kept E_s in the handle's surface: (phi, alpha), metres.
     let mut metric: [Vec<[f64; 2]>; 2] = Default::default();

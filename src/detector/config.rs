@@ -123,11 +123,16 @@ pub struct DetectorConfig {
     pub occlusion_noise_points: usize,
 
     // --- ranking, f_c = w1 a_b + w2 a_axis + w3 c_z (the paper gives no values)
-    /// w1: weight of a_b = 1 - |u+ . u-|. (default: 1/3)
+    /// The paper gives no weights. The defaults are the best success@1 of
+    /// `edgegrasp sweep` (11 steps) pooled over `clutter_packed` and
+    /// `single_objects` (53 of 80 frames against 51 for equal weights, within
+    /// noise): the closing axis square to the lines matters most, depth least.
+    ///
+    /// w1: weight of a_b = 1 - |u+ . u-|. (default: 0.2)
     pub w1: f64,
-    /// w2: weight of a_axis = |a . u_mean|. (default: 1/3)
+    /// w2: weight of a_axis = |a . u_mean|. (default: 0.7)
     pub w2: f64,
-    /// w3: weight of c_z, the handle's depth normalised over the frame. (default: 1/3)
+    /// w3: weight of c_z, the handle's depth normalised over the frame. (default: 0.1)
     pub w3: f64,
     /// c_z is normalised over max(z_max - z_min, this) (m), so handles at one
     /// depth are not ranked by millimetres of noise. (default: 0.05)
@@ -135,7 +140,8 @@ pub struct DetectorConfig {
     /// Costs this close are equally good by the paper's measure; among them the
     /// handle nearer its segment's centroid (the object's middle) ranks first.
     /// A line fitted over the boundary strip (4 cm, about 35 px at 0.6 m) on
-    /// a noisy sensor has a direction noise near 3 deg: sin 3 deg x w2 = 0.017. (default: 0.02)
+    /// a noisy sensor has a direction noise near 3 deg: sin 3 deg x w2 (0.7)
+    /// = 0.037. (default: 0.04)
     pub cost_resolution: f64,
     /// A handle on the same segment as a better one, its centre within this (m) ...
     /// (default: 0.02, the finger width)
@@ -180,11 +186,11 @@ impl Default for DetectorConfig {
             axis_max_deg: 15.0,
             approach_stroke: 0.10,
             occlusion_noise_points: 4,
-            w1: 1.0 / 3.0,
-            w2: 1.0 / 3.0,
-            w3: 1.0 / 3.0,
+            w1: 0.2,
+            w2: 0.7,
+            w3: 0.1,
             c_z_min_range: 0.05,
-            cost_resolution: 0.02,
+            cost_resolution: 0.04,
             duplicate_distance: 0.02,
             duplicate_angle_deg: 10.0,
         }

@@ -300,11 +300,7 @@ fn examine_gap_at(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
-    let (t, l, half_w) = (
-        hand.finger_thickness,
-        hand.finger_length,
-        hand.finger_width / 2.0,
-    );
+    let l = hand.finger_length;
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
     let starts = [1.0, -1.0].map(|sign| {
@@ -343,68 +339,21 @@ fn examine_gap_at(
     };
     let span = plus + minus;
     let inner = span / 2.0;
-    let mut grasp_depth = l;
-    let mut blocked_points = [0usize; 2];
-    for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
-        let alpha = if sign > 0.0 {
-            (inner, inner + t)
-        } else {
-            (-inner - t, -inner)
-        };
-        let slab = LocalBox::new(alpha, (-half_w, half_w), (top - l, top + l));
-        let mut heights: Vec<f64> = object_points(cloud, &frame, &slab, support, config)
-            .iter()
-            .map(|q| q.z)
-            .collect();
-        heights.sort_by(|a, b| b.total_cmp(a));
-        blocked_points[side] = heights.iter().filter(|&&z| z > top).count();
-        // The highest points beyond the noise allowance decide how deep the finger gets.
-        let below: Vec<f64> = heights.into_iter().filter(|&z| z <= top).collect();
-        if let Some(&z) = below.get(config.gap_noise_points) {
-            grasp_depth = grasp_depth.min(top - z);
-        }
-    }
-    let finger_box = |sign: f64, depth: f64| {
-        let alpha = if sign > 0.0 {
-            (inner, inner + t)
-        } else {
-            (-inner - t, -inner)
-        };
-        LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l))
-    };
+    let (grasp_depth, blocked_points) =
+        finger_slabs(cloud, &frame, (inner, top), support, hand, config);
     let mut required_depth = required_depth(cloud, &frame, inner, top, support, hand, config);
-    if let Some(sp) = support {
-        // The support is solid: the fingers stop `support_clearance` above it.
-        let clear = |d: f64| {
-            [1.0, -1.0]
-                .iter()
-                .all(|&sign| sp.box_floor(&frame, &finger_box(sign, d)) >= config.support_clearance)
-        };
-        let step = 0.001;
-        let mut d = grasp_depth;
-        while d > 0.0 && !clear(d) {
-            d -= step;
+    let grasp_depth = match support {
+        Some(sp) => {
+            let d = support_limited_depth(sp, &frame, (inner, top), grasp_depth, hand, config);
+            if d < grasp_depth {
+                // Down to the support is as deep as any finger can go: enough.
+                required_depth = required_depth.min(d);
+            }
+            d
         }
-        let reaches_support = d < grasp_depth;
-        grasp_depth = d.max(0.0);
-        if reaches_support {
-            // Down to the support is as deep as any finger can go: enough.
-            required_depth = required_depth.min(grasp_depth);
-        }
-    }
-    // The palm, l above the fingertips at the grasp, must be free too.
-    let palm_bottom = top - grasp_depth + l;
-    let palm = LocalBox::new(
-        (-hand.palm_width / 2.0, hand.palm_width / 2.0),
-        (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
-        (palm_bottom, palm_bottom + hand.palm_height),
-    );
-    let palm_points =
-        if support.is_some_and(|sp| sp.box_floor(&frame, &palm) < config.support_clearance) {
-            usize::MAX
-        } else {
-            points_in_box(cloud, &frame, &palm).len()
-        };
+        None => grasp_depth,
+    };
+    let palm_points = palm_points(cloud, &frame, top - grasp_depth + l, support, hand, config);
     let fits_opening = span + 2.0 * config.gap_margin <= hand.max_opening;
     let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
         && palm_points <= config.gap_noise_points
@@ -423,6 +372,97 @@ fn examine_gap_at(
         fits_opening,
         blocked_points,
         pass_gap: fits_opening && free,
+    }
+}
+
+/// The box a finger fills on one side (+1 or -1) of a handle whose free gaps
+/// start at `inner`, its tip `depth` below the top.
+fn finger_box(sign: f64, (inner, top): (f64, f64), depth: f64, hand: &GripperModel) -> LocalBox {
+    let (t, l, half_w) = (
+        hand.finger_thickness,
+        hand.finger_length,
+        hand.finger_width / 2.0,
+    );
+    let alpha = if sign > 0.0 {
+        (inner, inner + t)
+    } else {
+        (-inner - t, -inner)
+    };
+    LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l))
+}
+
+/// How deep both fingers get before meeting the object's points (at most l;
+/// the highest points beyond the noise allowance decide), and the points in
+/// each finger's slab above the top (+a, -a).
+fn finger_slabs(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    (inner, top): (f64, f64),
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> (f64, [usize; 2]) {
+    let l = hand.finger_length;
+    let mut depth = l;
+    let mut blocked = [0usize; 2];
+    for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
+        let slab = finger_box(sign, (inner, top), l, hand);
+        let mut heights: Vec<f64> = object_points(cloud, frame, &slab, support, config)
+            .iter()
+            .map(|q| q.z)
+            .collect();
+        heights.sort_by(|a, b| b.total_cmp(a));
+        blocked[side] = heights.iter().filter(|&&z| z > top).count();
+        let below: Vec<f64> = heights.into_iter().filter(|&z| z <= top).collect();
+        if let Some(&z) = below.get(config.gap_noise_points) {
+            depth = depth.min(top - z);
+        }
+    }
+    (depth, blocked)
+}
+
+/// The support is solid: the deepest the fingers go (at most `depth`, in
+/// 1 mm steps) with both staying `support_clearance` above it.
+fn support_limited_depth(
+    sp: &Support,
+    frame: &HandleFrame,
+    (inner, top): (f64, f64),
+    depth: f64,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> f64 {
+    let clear = |d: f64| {
+        [1.0, -1.0].iter().all(|&sign| {
+            sp.box_floor(frame, &finger_box(sign, (inner, top), d, hand))
+                >= config.support_clearance
+        })
+    };
+    let mut d = depth;
+    while d > 0.0 && !clear(d) {
+        d -= 0.001;
+    }
+    d.max(0.0)
+}
+
+/// Points in the palm at the grasp, its bottom at `palm_bottom` along n
+/// (usize::MAX when the palm would enter the support).
+fn palm_points(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    palm_bottom: f64,
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> usize {
+    let palm = LocalBox::new(
+        (-hand.palm_width / 2.0, hand.palm_width / 2.0),
+        (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
+        (palm_bottom, palm_bottom + hand.palm_height),
+    );
+    if support.is_some_and(|sp| sp.box_floor(frame, &palm) < config.support_clearance) {
+        usize::MAX
+    } else {
+        points_in_box(cloud, frame, &palm).len()
     }
 }
 
