@@ -131,3 +131,47 @@ fn fingers_reach_below_a_lying_cylinders_axis_or_stage_1_rejects_the_hand() {
         "a short-fingered hand passed stage 1 on the cylinder"
     );
 }
+
+/// Unseen space is not free: a tall box seen obliquely hides the space
+/// behind it, so a hand closing towards the camera would put its far finger
+/// where nothing was observed; stage 1 rejects it. With the test switched
+/// off (`max_unseen_fraction = 1`) the same hypothesis passes stage 1.
+#[test]
+fn a_finger_in_unseen_space_fails_stage_1() {
+    let body =
+        r#"<body pos="0 0 .04"><geom type="box" size=".06 .02 .04" rgba=".2 .6 .3 1"/></body>"#;
+    let cam = common::camera_looking_down([0.0, 0.0, 0.08], 0.5, 40.0);
+    let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
+    let pose = view.frame.world_from_camera.unwrap();
+    let hypotheses_along_y = |config: DetectorConfig| {
+        let mut config = config;
+        config.stages.gap = false;
+        let d = Detector::new(config, GripperModel::franka_hand()).detect(&view.frame);
+        d.candidates
+            .into_iter()
+            .filter(|c| {
+                let top = (pose * Point3::from(Vector3::from(c.center))).z > 0.075;
+                let along_y = (pose.rotation * Vector3::from(c.closing)).y.abs() > 0.95;
+                top && along_y
+            })
+            .collect::<Vec<_>>()
+    };
+    let seen = hypotheses_along_y(DetectorConfig::default());
+    assert!(!seen.is_empty(), "no hypothesis across the box's top");
+    for c in &seen {
+        let why = c.gap_finding.as_deref().unwrap_or("passed");
+        assert!(why.contains("unseen"), "{why}");
+    }
+    let blind = hypotheses_along_y(DetectorConfig {
+        max_unseen_fraction: 1.0,
+        ..Default::default()
+    });
+    assert!(
+        blind.iter().any(|c| c.gap_finding.is_none()),
+        "{:?}",
+        blind
+            .iter()
+            .map(|c| c.gap_finding.clone())
+            .collect::<Vec<_>>()
+    );
+}

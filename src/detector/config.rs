@@ -86,6 +86,13 @@ pub struct DetectorConfig {
     /// The fingers must reach this far past the object's widest part between
     /// them (m): closing above it squeezes the object out. (default: 0.005)
     pub widest_margin: f64,
+    /// Unseen space is not free space: a finger slab at the grasp (stage 1)
+    /// or a swept box (stage 3) more than this share of whose volume lies
+    /// behind observed surfaces is blocked; 1 turns the test off. (default: 0.25)
+    pub max_unseen_fraction: f64,
+    /// Behind a surface by more than this (m) is unseen: sensor noise and the
+    /// object's own skin are not. (default: 0.01)
+    pub unseen_margin: f64,
 
     // --- stage 2: boundary lines and the parallel test (criterion 3)
     /// Gaussian sigma of the Canny pre-blur (px), as PCL's RGB Canny. (default: 1.0)
@@ -166,6 +173,8 @@ impl Default for DetectorConfig {
             gap_noise_points: 4,
             min_grasp_depth: 0.008,
             widest_margin: 0.005,
+            max_unseen_fraction: 0.25,
+            unseen_margin: 0.01,
             support_distance: 0.01,
             support_iterations: 200,
             support_seed: 1,
@@ -236,6 +245,8 @@ impl DetectorConfig {
             ("plane_tolerance", self.plane_tolerance),
             ("min_grasp_depth", self.min_grasp_depth),
             ("widest_margin", self.widest_margin),
+            ("max_unseen_fraction", self.max_unseen_fraction),
+            ("unseen_margin", self.unseen_margin),
             ("support_clearance", self.support_clearance),
             ("min_object_height", self.min_object_height),
             ("support_min_fraction", self.support_min_fraction),

@@ -14,7 +14,7 @@
 
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
-use super::handle::{HandleFrame, LocalBox, points_in_box};
+use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_fraction};
 use super::segments::Segment;
 use super::support::Support;
 use crate::gripper::GripperModel;
@@ -43,6 +43,8 @@ pub struct GapHypothesis {
     /// Points in the palm at the grasp pose, or usize::MAX when the palm
     /// would enter the support.
     pub palm_points: usize,
+    /// Share of each finger's slab at the grasp (+a, -a) hidden behind observed surfaces.
+    pub unseen: [f64; 2],
     /// width + 2 gap_margin <= d.
     pub fits_opening: bool,
     /// Points found in the finger slabs above the handle's top, per side (+a, -a);
@@ -54,7 +56,7 @@ pub struct GapHypothesis {
 
 impl GapHypothesis {
     /// Why the gap test failed, in words (None when it passed on its merits).
-    pub fn reason(&self, gap_noise_points: usize) -> Option<String> {
+    pub fn reason(&self, gap_noise_points: usize, max_unseen_fraction: f64) -> Option<String> {
         let blocked = |n: usize| n > gap_noise_points;
         if self.blocked_points.contains(&usize::MAX) {
             Some("gap: no free gap for a finger beside the object within the opening".into())
@@ -67,6 +69,12 @@ impl GapHypothesis {
             Some(format!(
                 "gap: finger slabs blocked ({} / {} points)",
                 self.blocked_points[0], self.blocked_points[1]
+            ))
+        } else if self.unseen.iter().any(|&u| u > max_unseen_fraction) {
+            Some(format!(
+                "gap: finger slabs {:.0} % / {:.0} % unseen",
+                100.0 * self.unseen[0],
+                100.0 * self.unseen[1]
             ))
         } else if self.palm_points == usize::MAX {
             Some("gap: the palm would enter the support".into())
@@ -327,6 +335,7 @@ fn examine_gap_at(
             grasp_depth: 0.0,
             required_depth: config.min_grasp_depth,
             palm_points: 0,
+            unseen: [0.0; 2],
             fits_opening: false,
             blocked_points,
             pass_gap: false,
@@ -353,9 +362,18 @@ fn examine_gap_at(
         }
         None => grasp_depth,
     };
-    let palm_points = palm_points(cloud, &frame, top - grasp_depth + l, support, hand, config);
+    // The palm sits l above the fingertips; a gap margin keeps its face off
+    // a top the fingers reach the full l below.
+    let palm_bottom = top - grasp_depth + l + config.gap_margin;
+    let palm_points = palm_points(cloud, &frame, palm_bottom, support, hand, config);
+    // The fingers at the grasp must not go where the camera cannot see.
+    let unseen = [1.0, -1.0].map(|sign| {
+        let slab = finger_box(sign, (inner, top), grasp_depth, hand);
+        unseen_fraction(cloud, &frame, &slab, 0.005, config.unseen_margin)
+    });
     let fits_opening = span + 2.0 * config.gap_margin <= hand.max_opening;
     let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
+        && unseen.iter().all(|&u| u <= config.max_unseen_fraction)
         && palm_points <= config.gap_noise_points
         && grasp_depth > 0.0
         && grasp_depth >= required_depth;
@@ -369,6 +387,7 @@ fn examine_gap_at(
         grasp_depth,
         required_depth,
         palm_points,
+        unseen,
         fits_opening,
         blocked_points,
         pass_gap: fits_opening && free,

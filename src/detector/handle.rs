@@ -91,6 +91,43 @@ pub fn image_bounds(
     )
 }
 
+/// The share of a box's volume that lies behind the observed surfaces
+/// (unseen from the camera by more than `margin` m), sampled on a grid of
+/// about `step` m; space outside the image or with no reading counts as seen.
+pub fn unseen_fraction(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+    step: f64,
+    margin: f64,
+) -> f64 {
+    let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
+    let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
+    let at = |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
+    let (mut hidden, mut total) = (0usize, 0usize);
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for m in 0..n[2] {
+                let p = frame.to_camera(Vector3::new(at(0, i), at(1, j), at(2, m)));
+                total += 1;
+                if p.z <= 1e-3 {
+                    continue;
+                }
+                let [u, v] = cloud.intrinsics.pixel(&p);
+                let (u, v) = (u.round(), v.round());
+                if u < 0.0 || v < 0.0 || u >= cloud.width as f64 || v >= cloud.height as f64 {
+                    continue;
+                }
+                let z = cloud.points[v as usize * cloud.width + u as usize].z as f64;
+                if z.is_finite() && p.z > z + margin {
+                    hidden += 1;
+                }
+            }
+        }
+    }
+    hidden as f64 / total.max(1) as f64
+}
+
 /// Local coordinates of every cloud point inside a box.
 pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Vector3<f64>> {
     pixels_in_box(cloud, frame, b)

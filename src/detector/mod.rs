@@ -284,7 +284,7 @@ fn rank(
             let f = &h.frame;
             let c = f.center;
             let rejected = if !h.pass_gap {
-                h.reason(cfg.gap_noise_points)
+                h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction)
             } else if !l.pass_parallel {
                 l.reason.clone()
             } else if !o.pass_occlusion {
@@ -321,7 +321,7 @@ fn rank(
                 pass_occlusion: o.pass_occlusion,
                 rejected,
                 duplicate_of: None,
-                gap_finding: h.reason(cfg.gap_noise_points),
+                gap_finding: h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction),
                 required_depth: h.required_depth,
                 cost: None,
                 features,
