@@ -71,6 +71,13 @@ fn check_top_handle(config: edgegrasp::detector::DetectorConfig, erosion: f64) {
         off * 1e3
     );
 
+    // r: half the box's short side, from the silhouette contacts.
+    assert!(
+        (top.radius - HALF[1]).abs() < 0.003,
+        "handle radius {:.1} mm, the box's half-width is {:.1} mm",
+        top.radius * 1e3,
+        HALF[1] * 1e3
+    );
     let seg = &detection.segmentation.segments[top.segment as usize];
     let across = seg.minor_extent.1 - seg.minor_extent.0;
     assert!(

@@ -105,6 +105,10 @@ pub struct Candidate {
     pub pixel: [f64; 2],
     /// Object width along a at c (m).
     pub width: f64,
+    /// r of h = (c, f, n, a, r): the handle's radius, half the object's width
+    /// between the silhouette contacts (half `width` when a side has none), m.
+    #[serde(default)]
+    pub radius: f64,
     /// The pre-grasp opening: the width plus a gap margin each side, at most d (m).
     #[serde(default)]
     pub opening: f64,
@@ -331,6 +335,10 @@ fn rank(
                 finger: f.finger.into(),
                 pixel: k.pixel(&c),
                 width: h.width,
+                radius: match (l.sides[0].contact, l.sides[1].contact) {
+                    (Some(plus), Some(minus)) => (plus - minus) / 2.0,
+                    _ => h.width / 2.0,
+                },
                 opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
                 grasp_depth: h.grasp_depth,
                 centre_offset: {
