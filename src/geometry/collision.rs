@@ -1,5 +1,6 @@
 //! The one boundary between nalgebra (edgegrasp's maths) and parry's glam
-//! types: exact collision queries on the true shapes.
+//! types (converted by nalgebra's `convert-glam033`): exact collision queries
+//! on the true shapes.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
@@ -91,11 +92,9 @@ impl Primitive {
 }
 
 fn to_pose(p: &Isometry3<f64>) -> Pose {
-    let t = p.translation.vector;
-    let q = p.rotation.quaternion();
     Pose::from_parts(
-        Vector::new(t.x, t.y, t.z),
-        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+        Vector::from(p.translation.vector),
+        Rotation::from(p.rotation),
     )
 }
 
@@ -143,14 +142,6 @@ impl Compound {
     }
 }
 
-fn from_vec(v: Vector) -> Vector3<f64> {
-    Vector3::new(v.x, v.y, v.z)
-}
-
-fn to_vec(v: &Vector3<f64>) -> Vector {
-    Vector::new(v.x, v.y, v.z)
-}
-
 /// Something a moving box can hit: a compound at a pose, or the table's half-space z <= 0.
 pub enum Obstacle<'a> {
     Shape(&'a Compound, Isometry3<f64>),
@@ -171,7 +162,7 @@ impl Obstacle<'_> {
     /// Whether a box (half extents, pose) overlaps this obstacle.
     pub fn overlaps_box(&self, half: Vector3<f64>, pose: &Isometry3<f64>) -> bool {
         let (p, shape) = self.parts();
-        let cuboid = Cuboid::new(to_vec(&half));
+        let cuboid = Cuboid::new(Vector::from(half));
         parry3d_f64::query::intersection_test(&to_pose(pose), &cuboid, &p, &*shape)
             .map_or(true, |i| i.intersecting)
     }
@@ -186,11 +177,11 @@ impl Obstacle<'_> {
         travel: Vector3<f64>,
     ) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
         let (p, shape) = self.parts();
-        let cuboid = Cuboid::new(to_vec(&half));
+        let cuboid = Cuboid::new(Vector::from(half));
         let options = parry3d_f64::query::ShapeCastOptions::with_max_time_of_impact(1.0);
         let hit = parry3d_f64::query::cast_shapes(
             &to_pose(pose),
-            to_vec(&travel),
+            Vector::from(travel),
             &cuboid,
             &p,
             Vector::ZERO,
@@ -201,6 +192,10 @@ impl Obstacle<'_> {
         .flatten()?;
         let point = p.transform_point(hit.witness2);
         let normal = p.rotation * hit.normal2;
-        Some((hit.time_of_impact, from_vec(point), from_vec(normal)))
+        Some((
+            hit.time_of_impact,
+            Vector3::from(point),
+            Vector3::from(normal),
+        ))
     }
 }
