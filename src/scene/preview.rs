@@ -20,17 +20,12 @@ pub fn contact_sheet(images: &[(usize, Canvas)], columns: usize, scale: usize) -
             gap + (k % columns) * (w + gap),
             gap + (k / columns) * (h + gap),
         );
-        for y in 0..h {
-            for x in 0..w {
-                let i = 3
-                    * ((y * scale).min(img.height - 1) * img.width
-                        + (x * scale).min(img.width - 1));
-                sheet.put(
-                    (x0 + x) as i64,
-                    (y0 + y) as i64,
-                    [img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]],
-                );
-            }
+        // image's area-averaging thumbnail, not nearest-pixel sampling.
+        let full = image::RgbImage::from_raw(img.width as u32, img.height as u32, img.rgb.clone())
+            .expect("a canvas holds width x height RGB pixels");
+        let small = image::imageops::thumbnail(&full, w as u32, h as u32);
+        for (x, y, p) in small.enumerate_pixels() {
+            sheet.put(x0 as i64 + x as i64, y0 as i64 + y as i64, p.0);
         }
         sheet.number(x0 as i64 + 6, y0 as i64 + 6, *index, [255, 255, 255], 3);
     }

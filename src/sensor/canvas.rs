@@ -64,7 +64,8 @@ impl Canvas {
         }
     }
 
-    /// A line of the given thickness (px).
+    /// A line of the given thickness (px). Our own rather than imageproc's:
+    /// that would bring a second large dependency tree for these 15 lines.
     pub fn line(&mut self, a: [f64; 2], b: [f64; 2], c: [u8; 3], thickness: i64) {
         let steps = ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()).ceil() as usize).max(1);
         for s in 0..=steps {

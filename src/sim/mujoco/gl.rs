@@ -7,6 +7,10 @@
 //! then among the loaded libraries. Hence one backend per process, libEGL
 //! loaded locally while it is being tried, and OSMesa loaded globally when it
 //! is the fallback, so that a failed EGL attempt cannot shadow it.
+//!
+//! Kept over `khronos-egl`'s dynamic loader: OSMesa has no crate, so a hand
+//! loader is needed anyway, and one loader keeps both halves under the one
+//! RTLD_LOCAL / RTLD_GLOBAL discipline MuJoCo's once-per-process lookup needs.
 
 use crate::error::{Error, Result};
 use libloading::os::unix::{Library, RTLD_GLOBAL, RTLD_LOCAL, RTLD_NOW};
