@@ -181,47 +181,11 @@ fn parse_header(bytes: &[u8]) -> Result<(Header, &[u8]), String> {
             names.len()
         ));
     }
-    let mut fields = Vec::new();
-    for (k, name) in names.iter().enumerate() {
-        let size: usize = sizes[k].parse().map_err(|_| {
-            format!(
-                "SIZE of {name} must be a whole number, found '{}'",
-                sizes[k]
-            )
-        })?;
-        let kind = match types[k].as_str() {
-            "F" => b'F',
-            "U" => b'U',
-            "I" => b'I',
-            t => return Err(format!("TYPE of {name} must be F, U or I, found '{t}'")),
-        };
-        let valid_size = match kind {
-            b'F' => matches!(size, 4 | 8),
-            _ => matches!(size, 1 | 2 | 4 | 8),
-        };
-        if !valid_size {
-            return Err(format!(
-                "SIZE {size} is not valid for TYPE {} of {name}",
-                kind as char
-            ));
-        }
-        let count: usize = counts[k]
-            .parse()
-            .ok()
-            .filter(|&c| (1..=MAX_RECORD).contains(&c))
-            .ok_or_else(|| {
-                format!(
-                    "COUNT of {name} must be 1 to {MAX_RECORD}, found '{}'",
-                    counts[k]
-                )
-            })?;
-        fields.push(Field {
-            name: name.clone(),
-            size,
-            kind,
-            count,
-        });
-    }
+    let fields = names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| parse_field(name, &sizes[k], &types[k], &counts[k]))
+        .collect::<Result<Vec<Field>, String>>()?;
     if fields.iter().map(Field::bytes).sum::<usize>() > MAX_RECORD {
         return Err(format!("a point record is longer than {MAX_RECORD} bytes"));
     }
@@ -238,6 +202,40 @@ fn parse_header(bytes: &[u8]) -> Result<(Header, &[u8]), String> {
         data,
     };
     Ok((header, rest))
+}
+
+/// One field from its FIELDS, SIZE, TYPE and COUNT entries.
+fn parse_field(name: &str, size: &str, kind: &str, count: &str) -> Result<Field, String> {
+    let size: usize = size
+        .parse()
+        .map_err(|_| format!("SIZE of {name} must be a whole number, found '{size}'"))?;
+    let kind = match kind {
+        "F" => b'F',
+        "U" => b'U',
+        "I" => b'I',
+        t => return Err(format!("TYPE of {name} must be F, U or I, found '{t}'")),
+    };
+    let valid_size = match kind {
+        b'F' => matches!(size, 4 | 8),
+        _ => matches!(size, 1 | 2 | 4 | 8),
+    };
+    if !valid_size {
+        return Err(format!(
+            "SIZE {size} is not valid for TYPE {} of {name}",
+            kind as char
+        ));
+    }
+    let count: usize = count
+        .parse()
+        .ok()
+        .filter(|&c| (1..=MAX_RECORD).contains(&c))
+        .ok_or_else(|| format!("COUNT of {name} must be 1 to {MAX_RECORD}, found '{count}'"))?;
+    Ok(Field {
+        name: name.to_string(),
+        size,
+        kind,
+        count,
+    })
 }
 
 /// Reads one scalar of a field (little-endian) as f64; packed colours keep their bits.
