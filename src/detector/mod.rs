@@ -285,72 +285,8 @@ fn rank(
         .zip(occlusions)
         .enumerate()
         .map(|(id, ((h, l), o))| {
-            let f = &h.frame;
-            let c = f.center;
-            let rejected = if !h.pass_gap {
-                h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction)
-            } else if !l.pass_parallel {
-                l.reason.clone()
-            } else if !o.pass_occlusion {
-                Some(format!(
-                    "occlusion: {} points in the gripper's approach path",
-                    o.points_in_path
-                ))
-            } else {
-                None
-            };
-            // Test verdicts of switched-off stages already read true.
-            let features = l.lines().map(|(plus, minus)| {
-                let (a_b, a_axis) = cost::line_features(&plus, &minus, f.closing_in_image(k));
-                Features {
-                    a_b,
-                    a_axis,
-                    c_z: c.z,
-                    c_z_norm: 0.0,
-                }
-            });
-            Candidate {
-                id,
-                segment: h.segment,
-                rank: None,
-                stage: if !l.pass_parallel {
-                    1
-                } else if !o.pass_occlusion {
-                    2
-                } else {
-                    3
-                },
-                pass_gap: h.pass_gap,
-                pass_parallel: l.pass_parallel,
-                pass_occlusion: o.pass_occlusion,
-                rejected,
-                duplicate_of: None,
-                gap_finding: h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction),
-                required_depth: h.required_depth,
-                cost: None,
-                features,
-                center: c.into(),
-                approach: (-f.normal).into(),
-                closing: f.closing.into(),
-                finger: f.finger.into(),
-                pixel: k.pixel(&c),
-                width: h.width,
-                radius: match (l.sides[0].contact, l.sides[1].contact) {
-                    (Some(plus), Some(minus)) => (plus - minus) / 2.0,
-                    _ => h.width / 2.0,
-                },
-                opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
-                grasp_depth: h.grasp_depth,
-                centre_offset: {
-                    let d = c - segments[h.segment as usize].centroid;
-                    (d - f.normal * d.dot(&f.normal)).norm()
-                },
-                lines: l.lines().map(|(p, m)| [p, m]),
-                boundary_points: [l.sides[0].boundary_points, l.sides[1].boundary_points],
-                kept_points: [l.sides[0].kept.len(), l.sides[1].kept.len()],
-                contacts: o.contacts,
-                points_in_path: o.points_in_path,
-            }
+            let segment = &segments[h.segment as usize];
+            candidate(id, (h, l, o), segment, k, hand_opening, cfg)
         })
         .collect();
     // c_z is normalised over the valid handles (over all with features when
@@ -379,4 +315,88 @@ fn rank(
     }
     out.sort_by_key(|c| (c.rank.unwrap_or(usize::MAX), c.id));
     out
+}
+
+/// One hypothesis with every test's verdict, the first rejection's reason,
+/// its features and the handle's geometry (cost and rank still to come).
+fn candidate(
+    id: usize,
+    (h, l, o): (
+        &gap::GapHypothesis,
+        &boundary::BoundaryLines,
+        &occlusion::Occlusion,
+    ),
+    segment: &segments::Segment,
+    k: &crate::sensor::Intrinsics,
+    hand_opening: f64,
+    cfg: &DetectorConfig,
+) -> Candidate {
+    let f = &h.frame;
+    let c = f.center;
+    let rejected = if !h.pass_gap {
+        h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction)
+    } else if !l.pass_parallel {
+        l.reason.clone()
+    } else if !o.pass_occlusion && o.enters_support {
+        Some("occlusion: the approach path enters the support".to_string())
+    } else if !o.pass_occlusion {
+        Some(format!(
+            "occlusion: {} points in the gripper's approach path",
+            o.points_in_path
+        ))
+    } else {
+        None
+    };
+    // Test verdicts of switched-off stages already read true.
+    let features = l.lines().map(|(plus, minus)| {
+        let (a_b, a_axis) = cost::line_features(&plus, &minus, f.closing_in_image(k));
+        Features {
+            a_b,
+            a_axis,
+            c_z: c.z,
+            c_z_norm: 0.0,
+        }
+    });
+    Candidate {
+        id,
+        segment: h.segment,
+        rank: None,
+        stage: if !l.pass_parallel {
+            1
+        } else if !o.pass_occlusion {
+            2
+        } else {
+            3
+        },
+        pass_gap: h.pass_gap,
+        pass_parallel: l.pass_parallel,
+        pass_occlusion: o.pass_occlusion,
+        rejected,
+        duplicate_of: None,
+        gap_finding: h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction),
+        required_depth: h.required_depth,
+        cost: None,
+        features,
+        center: c.into(),
+        approach: (-f.normal).into(),
+        closing: f.closing.into(),
+        finger: f.finger.into(),
+        pixel: k.pixel(&c),
+        width: h.width,
+        radius: match (l.sides[0].contact, l.sides[1].contact) {
+            (Some(plus), Some(minus)) => (plus - minus) / 2.0,
+            _ => h.width / 2.0,
+        },
+        opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
+        grasp_depth: h.grasp_depth,
+        centre_offset: {
+            let d = c - segment.centroid;
+            (d - f.normal * d.dot(&f.normal)).norm()
+        },
+        lines: l.lines().map(|(p, m)| [p, m]),
+        boundary_points: [l.sides[0].boundary_points, l.sides[1].boundary_points],
+        kept_points: [l.sides[0].kept.len(), l.sides[1].kept.len()],
+        contacts: o.contacts,
+        points_in_path: o.points_in_path,
+    }
 }
