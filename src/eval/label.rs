@@ -50,14 +50,13 @@ pub struct Label {
 
 /// Labels `grasp` in `scene` with friction coefficient `mu`.
 pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
-    let hand = &scene.gripper;
     let fail = |failure| Label {
         label: false,
         failure: Some(failure),
         object: None,
         width: None,
     };
-    let Some(pose) = grasp.hand_pose(hand.finger_length) else {
+    let Some(hand) = OpenHand::new(&scene.gripper, grasp) else {
         return fail(LabelFailure::Collision);
     };
     let shapes: Vec<(String, Compound, Isometry3<f64>)> = scene
@@ -76,77 +75,123 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         .map(|(name, c, p)| (Some(name.as_str()), Obstacle::Shape(c, *p)))
         .chain(std::iter::once((None, Obstacle::Table)))
         .collect();
-    let (t, w, l, d) = (
-        hand.finger_thickness,
-        hand.finger_width,
-        hand.finger_length,
-        grasp.opening.clamp(0.0, hand.max_opening),
-    );
-    let finger_half = Vector3::new(t / 2.0, w / 2.0, l / 2.0);
-    let finger_at =
-        |sign: f64, q: f64| pose * Isometry3::translation(sign * (q + t / 2.0), 0.0, l / 2.0);
-    let palm_half = Vector3::new(
-        hand.palm_width / 2.0,
-        hand.palm_depth / 2.0,
-        hand.palm_height / 2.0,
-    );
-    let palm = pose * Isometry3::translation(0.0, 0.0, -hand.palm_height / 2.0);
     // (1) The open hand at the grasp pose.
-    let open = d / 2.0;
-    for (_, ob) in &obstacles {
-        if ob.overlaps_box(palm_half, &palm)
-            || [1.0, -1.0]
-                .iter()
-                .any(|&s| ob.overlaps_box(finger_half, &finger_at(s, open)))
-        {
-            return fail(LabelFailure::Collision);
-        }
+    if hand.collides(&obstacles) {
+        return fail(LabelFailure::Collision);
     }
-    // (2) Each finger sweeps inwards to the centre: the first thing it meets.
-    let closing = pose.rotation * Vector3::x();
-    let mut contacts = Vec::new();
-    for sign in [1.0, -1.0] {
-        let start = finger_at(sign, open);
-        let travel = -closing * sign * open;
-        let first = obstacles
-            .iter()
-            .filter_map(|(name, ob)| {
-                ob.cast_box(finger_half, &start, travel)
-                    .map(|hit| (*name, hit))
-            })
-            .min_by(|a, b| a.1.0.total_cmp(&b.1.0));
-        let Some((name, (toi, point, normal))) = first else {
-            return fail(LabelFailure::NoContact);
-        };
-        contacts.push((name, open * (1.0 - toi), point, normal));
-    }
-    let (plus, minus) = (&contacts[0], &contacts[1]);
-    let (Some(a), Some(b)) = (plus.0, minus.0) else {
+    // (2) Both fingers, closing, meet the same object.
+    let [plus, minus] = match hand.close(&obstacles) {
+        Ok(contacts) => contacts,
+        Err(failure) => return fail(failure),
+    };
+    let (Some(a), Some(b)) = (plus.object, minus.object) else {
         return fail(LabelFailure::DifferentObjects);
     };
     if a != b {
         return fail(LabelFailure::DifferentObjects);
     }
-    let width = plus.1 + minus.1;
+    let width = plus.travel + minus.travel;
     // (3) Antipodal: each outward normal within the friction cone about the line
     // of the squeeze. Parallel jaws squeeze along the closing axis; where a pad
     // lies flat on a face the "line between the contacts" is any pair of points
     // of the two patches, so the closing axis is the well-defined line.
     let cone = mu.atan();
-    let axis = closing;
+    let axis = hand.closing();
     let within = |n: Vector3<f64>, dir: Vector3<f64>| n.dot(&dir).clamp(-1.0, 1.0).acos() <= cone;
-    if !(within(plus.3, axis) && within(minus.3, -axis)) {
-        return Label {
-            label: false,
-            failure: Some(LabelFailure::NotAntipodal),
-            object: Some(a.to_string()),
-            width: Some(width),
-        };
-    }
+    let antipodal = within(plus.normal, axis) && within(minus.normal, -axis);
     Label {
-        label: true,
-        failure: None,
+        label: antipodal,
+        failure: (!antipodal).then_some(LabelFailure::NotAntipodal),
         object: Some(a.to_string()),
         width: Some(width),
+    }
+}
+
+/// Where a closing finger first meets something.
+struct Contact<'a> {
+    /// The body it meets (None: the table).
+    object: Option<&'a str>,
+    /// How far the finger travelled inwards to get there (m).
+    travel: f64,
+    /// The surface normal there.
+    normal: Vector3<f64>,
+}
+
+/// The hand at the grasp pose, open to the grasp's opening: two finger
+/// boxes and the palm, in the world.
+struct OpenHand {
+    pose: Isometry3<f64>,
+    finger_half: Vector3<f64>,
+    palm_half: Vector3<f64>,
+    palm: Isometry3<f64>,
+    /// Half the opening: where each finger's inner face starts (m).
+    open: f64,
+    thickness: f64,
+    length: f64,
+}
+
+impl OpenHand {
+    fn new(hand: &crate::gripper::GripperModel, grasp: &Grasp) -> Option<OpenHand> {
+        let pose = grasp.hand_pose(hand.finger_length)?;
+        let (t, w, l) = (hand.finger_thickness, hand.finger_width, hand.finger_length);
+        Some(OpenHand {
+            pose,
+            finger_half: Vector3::new(t / 2.0, w / 2.0, l / 2.0),
+            palm_half: Vector3::new(
+                hand.palm_width / 2.0,
+                hand.palm_depth / 2.0,
+                hand.palm_height / 2.0,
+            ),
+            palm: pose * Isometry3::translation(0.0, 0.0, -hand.palm_height / 2.0),
+            open: grasp.opening.clamp(0.0, hand.max_opening) / 2.0,
+            thickness: t,
+            length: l,
+        })
+    }
+
+    fn closing(&self) -> Vector3<f64> {
+        self.pose.rotation * Vector3::x()
+    }
+
+    /// The finger on side `sign` with its inner face `q` from the centre.
+    fn finger_at(&self, sign: f64, q: f64) -> Isometry3<f64> {
+        self.pose
+            * Isometry3::translation(sign * (q + self.thickness / 2.0), 0.0, self.length / 2.0)
+    }
+
+    fn collides(&self, obstacles: &[(Option<&str>, Obstacle)]) -> bool {
+        obstacles.iter().any(|(_, ob)| {
+            ob.overlaps_box(self.palm_half, &self.palm)
+                || [1.0, -1.0]
+                    .iter()
+                    .any(|&s| ob.overlaps_box(self.finger_half, &self.finger_at(s, self.open)))
+        })
+    }
+
+    /// Each finger sweeps inwards to the centre: the first thing it meets
+    /// (+a side, then -a), or `NoContact`.
+    fn close<'a>(
+        &self,
+        obstacles: &[(Option<&'a str>, Obstacle)],
+    ) -> Result<[Contact<'a>; 2], LabelFailure> {
+        let closing = self.closing();
+        let contact = |sign: f64| -> Result<Contact<'a>, LabelFailure> {
+            let start = self.finger_at(sign, self.open);
+            let travel = -closing * sign * self.open;
+            obstacles
+                .iter()
+                .filter_map(|(name, ob)| {
+                    ob.cast_box(self.finger_half, &start, travel)
+                        .map(|hit| (*name, hit))
+                })
+                .min_by(|a, b| a.1.0.total_cmp(&b.1.0))
+                .map(|(object, (toi, _, normal))| Contact {
+                    object,
+                    travel: self.open * (1.0 - toi),
+                    normal,
+                })
+                .ok_or(LabelFailure::NoContact)
+        };
+        Ok([contact(1.0)?, contact(-1.0)?])
     }
 }
