@@ -364,43 +364,22 @@ fn every_limit_is_refused_with_exit_2_naming_the_file_and_key() {
     std::fs::write(d.join("huge.png"), &png).unwrap();
     let cam = r#"{"fx": 500, "fy": 500, "cx": 320, "cy": 240, "width": 640, "height": 480}"#;
     std::fs::write(d.join("camera.json"), cam).unwrap();
-    let t = Instant::now();
-    assert_refused(
-        &[
-            "detect",
-            "--color",
-            "huge.png",
-            "--depth",
-            "huge.png",
-            "--camera",
-            "camera.json",
-            "--out",
+    let detect_huge = |camera: &str, needles: &[&str]| {
+        let args = [
+            "detect", "--color", "huge.png", "--depth", "huge.png", "--camera", camera, "--out",
             "o",
-        ],
-        d,
-        &["huge.png", "7000x7000", "limit"],
-    );
+        ];
+        assert_refused(&args, d, needles);
+    };
+    let t = Instant::now();
+    detect_huge("camera.json", &["huge.png", "7000x7000", "limit"]);
     assert!(
         t.elapsed() < Duration::from_secs(20),
         "decoded before refusing"
     );
     // Non-integer width in camera.json.
     std::fs::write(d.join("half.json"), cam.replace("640", "640.5")).unwrap();
-    assert_refused(
-        &[
-            "detect",
-            "--color",
-            "huge.png",
-            "--depth",
-            "huge.png",
-            "--camera",
-            "half.json",
-            "--out",
-            "o",
-        ],
-        d,
-        &["half.json", "'width'"],
-    );
+    detect_huge("half.json", &["half.json", "'width'"]);
     // A PCD whose binary payload holds one point fewer or more than its header.
     let header = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary\n";
     for (k, points) in [3usize, 5].iter().enumerate() {
