@@ -95,6 +95,7 @@ pub fn scene(suite_path: &Path, index: usize, out: &Path) -> Result<()> {
 /// `scene --preview`: a contact sheet of the first `count` scenes.
 pub fn preview(suite_path: &Path, path: &Path, count: usize) -> Result<()> {
     let suite = Suite::from_file(suite_path)?;
+    let (dir, name) = crate::files::dir_and_name(path)?;
     let count = count.min(suite.len());
     let mut images = Vec::new();
     for index in 0..count {
@@ -104,14 +105,6 @@ pub fn preview(suite_path: &Path, path: &Path, count: usize) -> Result<()> {
     }
     eprintln!();
     let sheet = contact_sheet(&images, 4, 2);
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| Error::input(path, "--preview must name a PNG file"))?;
     write_files_atomically(dir, &[(name, sheet.png()?)])?;
     crate::outln!(
         "contact sheet of {count} scenes of '{}': {}",

@@ -19,6 +19,19 @@ pub fn from_json<T: serde::de::DeserializeOwned>(text: &str) -> std::result::Res
     })
 }
 
+/// The folder (`.` for a bare name) and the file name of a path to a file.
+pub fn dir_and_name(path: &Path) -> Result<(&Path, &str)> {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| Error::input(path, "must name a file"))?;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    Ok((dir, name))
+}
+
 /// The lowercase hex sha256 of some bytes.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)

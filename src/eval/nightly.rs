@@ -198,12 +198,9 @@ fn check_writable(dir: &Path) -> Result<()> {
 pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) -> Result<()> {
     let suite = Suite::from_file(suite_path)?;
     // Everything that can refuse the run is checked before the first scene.
+    let (baseline_dir, baseline_name) = crate::files::dir_and_name(baseline)?;
     let base = if write {
-        let dir = baseline
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        check_writable(dir)?;
+        check_writable(baseline_dir)?;
         None
     } else {
         let base = read_baseline(baseline)?;
@@ -218,21 +215,13 @@ pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) 
     let summary = &evaluation.summary;
     let Some(base) = base else {
         dir.publish()?;
-        let name = baseline
-            .file_name()
-            .and_then(|n| n.to_str())
-            .ok_or_else(|| Error::input(baseline, "must name a file"))?;
         let json = evaluation
             .files
             .iter()
             .find(|(n, _)| n == "summary.json")
             .map(|(_, b)| b.clone())
             .expect("an evaluation has a summary");
-        let parent = baseline
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        crate::files::write_files_atomically(parent, &[(name, json)])?;
+        crate::files::write_files_atomically(baseline_dir, &[(baseline_name, json)])?;
         crate::outln!(
             "wrote baseline {} ({} scenes, {} candidates)",
             baseline.display(),

@@ -125,18 +125,16 @@ impl RunDir {
     /// files to a run).
     pub fn extend(out: &Path) -> Result<RunDir> {
         let mut dir = RunDir::begin(out)?;
-        let manifest = verify(out)?;
-        for entry in manifest.files {
-            let bytes = std::fs::read(out.join(&entry.path))
-                .map_err(|e| Error::input(out.join(&entry.path), format!("cannot read: {e}")))?;
-            dir.write(&entry.path, &bytes)?;
+        // verify has read and hashed every file: copy them, keep their entries.
+        for entry in verify(out)?.files {
+            let target = dir.staging.join(&entry.path);
+            if let Some(parent) = target.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+            }
+            std::fs::copy(out.join(&entry.path), &target).map_err(|e| Error::io(&target, e))?;
+            dir.files.push(entry);
         }
         Ok(dir)
-    }
-
-    /// The folder the run will be published as.
-    pub fn out(&self) -> &Path {
-        &self.out
     }
 
     /// Writes one file (a `/`-separated path inside the run) into staging;
