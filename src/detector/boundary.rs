@@ -71,9 +71,7 @@ fn silhouette(
             let (u, v) = (i % w, i / w);
             let inside = u > 0 && v > 0 && u + 1 < w && v + 1 < hgt; // the image border is no edge
             inside
-                && support.is_none_or(|sp| {
-                    sp.height(&cloud.points[i].cast::<f64>()) >= config.support_distance
-                })
+                && support.is_none_or(|sp| !sp.holds_point(&cloud.points[i].cast::<f64>(), config))
         })
         .collect();
     let slot = |q: &nalgebra::Vector3<f64>| (((q.y + half_len) / bin) as usize).min(bins - 1);

@@ -256,7 +256,7 @@ fn object_points(
 ) -> Vec<Vector3<f64>> {
     let mut pts = points_in_box(cloud, frame, b);
     if let Some(sp) = support {
-        pts.retain(|q| sp.height(&frame.to_camera(*q)) >= config.support_distance);
+        pts.retain(|q| !sp.holds_point(&frame.to_camera(*q), config));
     }
     pts
 }

@@ -34,6 +34,12 @@ impl Support {
             .fold(f64::MAX, f64::min)
     }
 
+    /// Whether a camera-frame point is part of the support: within the
+    /// inlier distance of the plane, or below it.
+    pub fn holds_point(&self, p: &Vector3<f64>, config: &DetectorConfig) -> bool {
+        self.height(p) < config.support_distance
+    }
+
     /// Whether a segment is part of the support: most (80 %) of its points
     /// within the inlier distance of the plane, or below it. Its normal does
     /// not matter: on a noisy sensor a fragment of table beside an object tilts.
@@ -44,21 +50,17 @@ impl Support {
         let near = seg
             .pixels
             .iter()
-            .filter(|&&i| {
-                self.height(&cloud.points[i as usize].cast::<f64>()) <= config.support_distance
-            })
+            .filter(|&&i| self.holds_point(&cloud.points[i as usize].cast::<f64>(), config))
             .count();
         near as f64 >= 0.8 * seg.pixels.len() as f64
     }
 }
 
-/// SplitMix64: the seeded, portable draws of the RANSAC samples.
+/// SplitMix64 as a stream: the seeded, portable draws of the RANSAC samples.
 fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    let out = crate::geometry::splitmix64(*state);
+    *state = state.wrapping_add(crate::geometry::SPLITMIX_GAMMA);
+    out
 }
 
 /// The dominant plane of the cloud, or None when no plane holds at least

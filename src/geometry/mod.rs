@@ -47,6 +47,18 @@ pub fn uniform(rng: &mut impl rand_chacha::rand_core::Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// SplitMix64's increment (the golden ratio in 64 bits).
+pub const SPLITMIX_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// SplitMix64 (Steele, Lea, Flood 2014): the output for state `x`, a
+/// portable seeded hash of a counter.
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(SPLITMIX_GAMMA);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// The pose of a camera in OpenCV axes (x right, y down, z forward) from a
 /// MuJoCo camera frame (x right, y up, looking along -z): both flip y and z.
 pub fn world_from_camera_opencv(pos: [f64; 3], rot_row_major: [f64; 9]) -> Isometry3<f64> {

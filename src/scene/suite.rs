@@ -3,6 +3,7 @@
 
 use super::objects;
 use crate::error::{Error, Result};
+use crate::geometry::splitmix64;
 use crate::gripper::GripperModel;
 use crate::sensor::camera::CameraPreset;
 use crate::sensor::noise::NoiseModel;
@@ -259,13 +260,6 @@ impl Suite {
 
     /// The seed of scene `index`: SplitMix64 of the suite seed and the index.
     pub fn scene_seed(&self, index: usize) -> u64 {
-        splitmix(self.seed ^ splitmix(index as u64))
+        splitmix64(self.seed ^ splitmix64(index as u64))
     }
-}
-
-fn splitmix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
