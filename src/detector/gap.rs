@@ -55,7 +55,7 @@ pub struct GapHypothesis {
 }
 
 impl GapHypothesis {
-    /// Why the gap test failed, in words (None when it passed on its merits).
+    /// Why the gap test fails, in words; None is criterion 1's verdict "passes".
     pub fn reason(&self, gap_noise_points: usize, max_unseen_fraction: f64) -> Option<String> {
         let blocked = |n: usize| n > gap_noise_points;
         if self.blocked_points.contains(&usize::MAX) {
@@ -371,13 +371,7 @@ fn examine_gap_at(
         let slab = finger_box(sign, (inner, top), grasp_depth, hand);
         unseen_fraction(cloud, &frame, &slab, 0.005, config.unseen_margin)
     });
-    let fits_opening = span + 2.0 * config.gap_margin <= hand.max_opening;
-    let free = blocked_points.iter().all(|&n| n <= config.gap_noise_points)
-        && unseen.iter().all(|&u| u <= config.max_unseen_fraction)
-        && palm_points <= config.gap_noise_points
-        && grasp_depth > 0.0
-        && grasp_depth >= required_depth;
-    GapHypothesis {
+    let mut h = GapHypothesis {
         segment,
         frame,
         width: span,
@@ -388,10 +382,15 @@ fn examine_gap_at(
         required_depth,
         palm_points,
         unseen,
-        fits_opening,
+        fits_opening: span + 2.0 * config.gap_margin <= hand.max_opening,
         blocked_points,
-        pass_gap: fits_opening && free,
-    }
+        pass_gap: false,
+    };
+    // The verdict is the absence of a reason: one rule, said once.
+    h.pass_gap = h
+        .reason(config.gap_noise_points, config.max_unseen_fraction)
+        .is_none();
+    h
 }
 
 /// The box a finger fills on one side (+1 or -1) of a handle whose free gaps

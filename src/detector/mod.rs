@@ -333,8 +333,9 @@ fn candidate(
 ) -> Candidate {
     let f = &h.frame;
     let c = f.center;
+    let gap_finding = h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction);
     let rejected = if !h.pass_gap {
-        h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction)
+        gap_finding.clone()
     } else if !l.pass_parallel {
         l.reason.clone()
     } else if !o.pass_occlusion && o.enters_support {
@@ -373,7 +374,7 @@ fn candidate(
         pass_occlusion: o.pass_occlusion,
         rejected,
         duplicate_of: None,
-        gap_finding: h.reason(cfg.gap_noise_points, cfg.max_unseen_fraction),
+        gap_finding,
         required_depth: h.required_depth,
         cost: None,
         features,
