@@ -4,7 +4,7 @@
 
 use edgegrasp::detector::DetectorConfig;
 use edgegrasp::detector::cost::RankParams;
-use edgegrasp::eval::experiments::{self, Weights};
+use edgegrasp::eval::experiments;
 use std::process::Command;
 
 // Frame 0: c0 and c1 pass everything; c2 fails the parallel test, c3 the occlusion test.
@@ -29,15 +29,17 @@ fn params() -> RankParams {
     RankParams::from_config(&DetectorConfig::default())
 }
 
-const THIRDS: Weights = Weights {
-    w1: 1.0 / 3.0,
-    w2: 1.0 / 3.0,
-    w3: 1.0 / 3.0,
-};
+/// Equal weights, the detector's other ranking parameters.
+fn thirds() -> RankParams {
+    RankParams {
+        w: [1.0 / 3.0; 3],
+        ..params()
+    }
+}
 
 #[test]
 fn ablation_matches_the_hand_computation() {
-    let table = experiments::ablate(&rows(), 2, THIRDS, &params());
+    let table = experiments::ablate(&rows(), 2, &thirds());
     let got: Vec<(&str, u64, u64, f64)> = table
         .iter()
         .map(|r| {
@@ -64,7 +66,7 @@ fn ablation_matches_the_hand_computation() {
     );
     assert!(table.iter().all(|r| r.success_at1.n == 2));
     // A third frame that produced no hypothesis at all is a failed pick too.
-    let with_empty_frame = experiments::ablate(&rows(), 3, THIRDS, &params());
+    let with_empty_frame = experiments::ablate(&rows(), 3, &thirds());
     assert!(with_empty_frame.iter().all(|r| r.success_at1.n == 3));
 }
 
@@ -82,7 +84,7 @@ fn near_duplicates_get_no_rank_in_the_experiments_either() {
     std::fs::write(&path, csv).unwrap();
     let rows = experiments::read_candidates(&path).unwrap();
     let frame0: Vec<&_> = rows.iter().filter(|r| r.scene == 0).collect();
-    let ranked = experiments::rank_frame(&frame0, |r| r.stage == 3, THIRDS, &params());
+    let ranked = experiments::rank_frame(&frame0, |r| r.stage == 3, &thirds());
     assert_eq!(
         ranked.iter().map(|r| r.candidate).collect::<Vec<_>>(),
         vec![1]

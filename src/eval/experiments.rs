@@ -21,32 +21,18 @@ pub fn read_candidates(path: &Path) -> Result<Vec<CandidateRow>> {
         .collect()
 }
 
-/// Cost weights (w1, w2, w3).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Weights {
-    pub w1: f64,
-    pub w2: f64,
-    pub w3: f64,
-}
-
 /// The rows of one frame that survive `keep`, ranked by the detector's own
 /// ranking ([`crate::detector::cost::rank`]: c_z normalised over the
-/// survivors, the cost resolution and tie rule, near duplicates dropped)
-/// with weights `w`.
+/// survivors, the cost resolution and tie rule, near duplicates dropped).
 pub fn rank_frame<'a>(
     rows: &[&'a CandidateRow],
     keep: impl Fn(&CandidateRow) -> bool,
-    w: Weights,
     params: &RankParams,
 ) -> Vec<&'a CandidateRow> {
     let kept: Vec<&CandidateRow> = rows.iter().copied().filter(|r| keep(r)).collect();
     let inputs: Vec<_> = kept.iter().map(|r| r.rank_input()).collect();
-    let p = RankParams {
-        w: [w.w1, w.w2, w.w3],
-        ..*params
-    };
     let ranking =
-        crate::detector::cost::rank(&inputs, crate::detector::cost::depth_range(&inputs), &p);
+        crate::detector::cost::rank(&inputs, crate::detector::cost::depth_range(&inputs), params);
     ranking.order.iter().map(|&i| kept[i]).collect()
 }
 
@@ -65,7 +51,6 @@ fn success_at(
     rows: &[CandidateRow],
     frame_count: usize,
     keep: impl Fn(&CandidateRow) -> bool + Copy,
-    w: Weights,
     params: &RankParams,
     k: usize,
 ) -> Rate {
@@ -75,7 +60,7 @@ fn success_at(
         tries += frame_count.saturating_sub(frames.len()) as u64;
     }
     for frame in frames.values() {
-        let ranked = rank_frame(frame, keep, w, params);
+        let ranked = rank_frame(frame, keep, params);
         if k == 1 {
             tries += 1;
             hits += ranked.first().map_or(0, |r| r.success as u64);
@@ -101,12 +86,7 @@ pub struct AblationRow {
 }
 
 /// Precision and success@1 for gap only, gap + parallel, gap + occlusion and all three.
-pub fn ablate(
-    rows: &[CandidateRow],
-    frame_count: usize,
-    w: Weights,
-    params: &RankParams,
-) -> Vec<AblationRow> {
+pub fn ablate(rows: &[CandidateRow], frame_count: usize, params: &RankParams) -> Vec<AblationRow> {
     let combos: [(&str, Keep); 4] = [
         ("gap", |_| true),
         ("gap+parallel", |r| r.pass_parallel == 1),
@@ -125,7 +105,7 @@ pub fn ablate(
                     kept.iter().filter(|r| r.label == 1).count() as u64,
                     kept.len() as u64,
                 ),
-                success_at1: success_at(rows, frame_count, keep, w, params, 1),
+                success_at1: success_at(rows, frame_count, keep, params, 1),
             }
         })
         .collect()
@@ -154,17 +134,14 @@ pub fn sweep(
     let mut out = Vec::new();
     for i in 0..=n {
         for j in 0..=n - i {
-            let w = Weights {
-                w1: i as f64 / n as f64,
-                w2: j as f64 / n as f64,
-                w3: (n - i - j) as f64 / n as f64,
-            };
+            let w = [i, j, n - i - j].map(|k| k as f64 / n as f64);
+            let p = RankParams { w, ..*params };
             out.push(SweepRow {
-                w1: w.w1,
-                w2: w.w2,
-                w3: w.w3,
-                at1: success_at(rows, frame_count, valid, w, params, 1),
-                at5: success_at(rows, frame_count, valid, w, params, 5),
+                w1: w[0],
+                w2: w[1],
+                w3: w[2],
+                at1: success_at(rows, frame_count, valid, &p, 1),
+                at5: success_at(rows, frame_count, valid, &p, 5),
             });
         }
     }
@@ -244,17 +221,9 @@ pub fn sweep_heatmap(sweep: &[SweepRow], steps: usize) -> crate::sensor::canvas:
     c
 }
 
-/// The detector's default cost weights and ranking parameters.
-fn default_ranking() -> (Weights, RankParams) {
-    let d = crate::detector::DetectorConfig::default();
-    (
-        Weights {
-            w1: d.w1,
-            w2: d.w2,
-            w3: d.w3,
-        },
-        RankParams::from_config(&d),
-    )
+/// The detector's default ranking (weights included).
+fn default_ranking() -> RankParams {
+    RankParams::from_config(&crate::detector::DetectorConfig::default())
 }
 
 /// A complete run's rows and its frame count (summary.json's `scenes`).
@@ -320,8 +289,7 @@ pub fn ablation_files(table: &[AblationRow]) -> Result<(String, Vec<u8>)> {
 pub fn run_ablate(run: &Path) -> Result<()> {
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
     let (rows, frames) = read_run(run)?;
-    let (w, params) = default_ranking();
-    let (md, csv) = ablation_files(&ablate(&rows, frames, w, &params))?;
+    let (md, csv) = ablation_files(&ablate(&rows, frames, &default_ranking()))?;
     crate::out!("{md}");
     dir.write("ablation.csv", &csv)?;
     dir.write("ablation.md", md.as_bytes())?;
@@ -341,7 +309,7 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     }
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
     let (rows, frames) = read_run(run)?;
-    let (w, params) = default_ranking();
+    let params = default_ranking();
     let points = sweep(&rows, frames, steps, &params);
     let csv = csv_bytes(
         &[
@@ -357,8 +325,9 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     )?;
     let png = sweep_heatmap(&points, steps).png()?;
     let best = best(&points).ok_or_else(|| Error::Usage("empty sweep".into()))?;
+    let w = params.w;
     let dist =
-        ((best.w1 - w.w1).powi(2) + (best.w2 - w.w2).powi(2) + (best.w3 - w.w3).powi(2)).sqrt();
+        ((best.w1 - w[0]).powi(2) + (best.w2 - w[1]).powi(2) + (best.w3 - w[2]).powi(2)).sqrt();
     crate::outln!(
         "best weights w1 = {:.2}, w2 = {:.2}, w3 = {:.2}: success@1 {}, success@5 {}; {:.2} from the default ({:.2}, {:.2}, {:.2})",
         best.w1,
@@ -367,9 +336,9 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
         best.at1,
         best.at5,
         dist,
-        w.w1,
-        w.w2,
-        w.w3
+        w[0],
+        w[1],
+        w[2]
     );
     dir.write("sweep.csv", &csv)?;
     dir.write("sweep.png", &png)?;
