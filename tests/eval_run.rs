@@ -1,6 +1,8 @@
 //! `edgegrasp eval` on the smoke suite: one row per stage-1 hypothesis, the
 //! same candidates.csv from two runs, and a summary that agrees with the rows.
 
+mod common;
+
 use std::process::Command;
 
 #[test]
@@ -108,15 +110,8 @@ fn two_runs_of_eval_on_smoke_give_identical_candidates() {
     let at1 = &summary["success"]["at1"];
     assert_eq!(at1["n"], 3);
     let run0 = dir.path().join("run0");
-    let out = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(["ablate", "--run", run0.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (code, _, err) = common::edgegrasp_in(&["ablate", "--run", "run0"], dir.path());
+    assert_eq!(code, 0, "{err}");
     let table = std::fs::read_to_string(run0.join("ablation.csv")).unwrap();
     let all = table
         .lines()
