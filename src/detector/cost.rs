@@ -36,7 +36,17 @@ pub fn line_features(plus: &Line2, minus: &Line2, closing_img: Vector2<f64>) -> 
 
 /// f_c for features whose c_z is already normalised.
 pub fn cost(f: &Features, config: &DetectorConfig) -> f64 {
-    config.w1 * f.a_b + config.w2 * f.a_axis + config.w3 * f.c_z_norm
+    f_c(
+        [config.w1, config.w2, config.w3],
+        f.a_b,
+        f.a_axis,
+        f.c_z_norm,
+    )
+}
+
+/// f_c = w1 a_b + w2 a_axis + w3 c_z (c_z normalised).
+fn f_c(w: [f64; 3], a_b: f64, a_axis: f64, c_z_norm: f64) -> f64 {
+    w[0] * a_b + w[1] * a_axis + w[2] * c_z_norm
 }
 
 /// Min-max normalisation of c_z: (c_z - z_min) / max(z_max - z_min, min_range),
@@ -107,18 +117,27 @@ pub struct Ranking {
     pub duplicate_of: Vec<Option<usize>>,
 }
 
-/// Ranks `items`; c_z is normalised over `depth_range` (the detector uses
-/// the range of the frame's valid handles).
-pub fn rank(items: &[RankInput], depth_range: (f64, f64), p: &RankParams) -> Ranking {
-    let costs: Vec<Option<f64>> = items
+/// f_c of each input (None without lines), c_z normalised over `depth_range`.
+pub fn costs(items: &[RankInput], depth_range: (f64, f64), p: &RankParams) -> Vec<Option<f64>> {
+    items
         .iter()
         .map(|it| {
             it.lines.map(|(a_b, a_axis)| {
-                let z = normalise_depth(it.c_z, depth_range, p.c_z_min_range);
-                p.w[0] * a_b + p.w[1] * a_axis + p.w[2] * z
+                f_c(
+                    p.w,
+                    a_b,
+                    a_axis,
+                    normalise_depth(it.c_z, depth_range, p.c_z_min_range),
+                )
             })
         })
-        .collect();
+        .collect()
+}
+
+/// Ranks `items`; c_z is normalised over `depth_range` (the detector uses
+/// the range of the frame's valid handles).
+pub fn rank(items: &[RankInput], depth_range: (f64, f64), p: &RankParams) -> Ranking {
+    let costs = costs(items, depth_range, p);
     let bucket = |i: usize| costs[i].map_or(i64::MAX, |c| (c / p.cost_resolution).floor() as i64);
     let mut sorted: Vec<usize> = (0..items.len()).collect();
     sorted.sort_by(|&a, &b| {

@@ -299,8 +299,7 @@ fn rank(
         (lo, hi) if lo <= hi => (lo, hi),
         _ => cost::depth_range(&inputs),
     };
-    let all = cost::rank(&inputs, range, &params);
-    for (c, cost) in out.iter_mut().zip(all.costs) {
+    for (c, cost) in out.iter_mut().zip(cost::costs(&inputs, range, &params)) {
         c.cost = cost;
         if let Some(f) = &mut c.features {
             f.c_z_norm = cost::normalise_depth(f.c_z, range, cfg.c_z_min_range);
