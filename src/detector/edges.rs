@@ -152,24 +152,30 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
         .collect();
     let total: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
+    let rows = convolve(img, w, h, &kernel, true);
+    convolve(&rows, w, h, &kernel, false)
+}
+
+/// One pass of a separable filter with an odd `kernel`, along rows
+/// (`horizontal`) or columns; the border pixels repeat outwards.
+fn convolve(img: &[f32], w: usize, h: usize, kernel: &[f32], horizontal: bool) -> Vec<f32> {
+    let radius = (kernel.len() / 2) as isize;
     let clamp = |x: isize, n: usize| x.clamp(0, n as isize - 1) as usize;
-    let mut tmp = vec![0.0f32; w * h];
-    for v in 0..h {
-        for u in 0..w {
-            tmp[v * w + u] = kernel
-                .iter()
-                .enumerate()
-                .map(|(k, c)| c * img[v * w + clamp(u as isize + k as isize - radius, w)])
-                .sum();
-        }
-    }
     let mut out = vec![0.0f32; w * h];
     for v in 0..h {
         for u in 0..w {
             out[v * w + u] = kernel
                 .iter()
                 .enumerate()
-                .map(|(k, c)| c * tmp[clamp(v as isize + k as isize - radius, h) * w + u])
+                .map(|(k, c)| {
+                    let d = k as isize - radius;
+                    let j = if horizontal {
+                        v * w + clamp(u as isize + d, w)
+                    } else {
+                        clamp(v as isize + d, h) * w + u
+                    };
+                    c * img[j]
+                })
                 .sum();
         }
     }

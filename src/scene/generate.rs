@@ -238,70 +238,8 @@ pub fn generate(suite: &Suite, index: usize) -> Result<Scene> {
     let gripper = GripperModel::preset(&group.gripper).expect("validated gripper");
     let defs = draw_objects(group, within, &mut rng);
     let support = group.support();
-    let n_candidates = group.candidates().len();
-    let (objects, mut removed) = match group.mode {
-        Mode::Single => {
-            let rest_index = within / n_candidates;
-            place(defs, [0.03, 0.03], &mut rng, &mut |d, r| {
-                let rest =
-                    crate::geometry::quat_wxyz(d.rest_poses[rest_index % d.rest_poses.len()]);
-                let q = yaw(r) * rest;
-                (q, 0.001 - bottom(d, &q))
-            })
-        }
-        Mode::Packed => place_packed(defs, &mut rng),
-        Mode::Pile | Mode::Bin => {
-            // Dropped from 0.1-0.3 m; a crowded drop box stacks the later objects higher.
-            let mut k = 0;
-            place(defs, [0.09, 0.07], &mut rng, &mut |d, r| {
-                let q = random_rotation(r);
-                k += 1;
-                (
-                    q,
-                    0.1 + (0.2 + 0.01 * k as f64) * uniform(r) - bottom(d, &q),
-                )
-            })
-        }
-    };
-    let mut total = 0.0;
-    let (mut settled, t, mut speed) = match group.mode {
-        Mode::Pile => settle(support, &objects, Some((0.12, 0.1, 0.5)), &camera, &gripper)?,
-        Mode::Bin => settle(
-            support,
-            &objects,
-            Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
-            &camera,
-            &gripper,
-        )?,
-        Mode::Single | Mode::Packed => settle(support, &objects, None, &camera, &gripper)?,
-    };
-    total += t;
-    // The drop box goes; what fell off goes; the rest settles again.
-    if matches!(group.mode, Mode::Pile | Mode::Bin) || settled.iter().any(|o| !on_support(o)) {
-        removed.extend(
-            settled
-                .iter()
-                .filter(|o| !on_support(o))
-                .map(|o| o.def.name.clone()),
-        );
-        settled.retain(on_support);
-        for (k, o) in settled.iter_mut().enumerate() {
-            o.body = format!("obj_{k}");
-        }
-        let (again, t, s) = settle(support, &settled, None, &camera, &gripper)?;
-        removed.extend(
-            again
-                .iter()
-                .filter(|o| !on_support(o))
-                .map(|o| o.def.name.clone()),
-        );
-        settled = again.into_iter().filter(on_support).collect();
-        for (k, o) in settled.iter_mut().enumerate() {
-            o.body = format!("obj_{k}");
-        }
-        total += t;
-        speed = s;
-    }
+    let (objects, mut removed) = place_objects(group, within, defs, &mut rng);
+    let (settled, total, speed) = settle_scene(group, objects, &mut removed, &camera, &gripper)?;
     Ok(Scene {
         suite: suite.name.clone(),
         index,
@@ -319,4 +257,77 @@ pub fn generate(suite: &Suite, index: usize) -> Result<Scene> {
             at_rest: speed < REST_SPEED,
         },
     })
+}
+
+/// Initial poses (before settling) of the drawn objects by the group's
+/// mode, and the names of those that found no place.
+fn place_objects(
+    group: &Group,
+    within: usize,
+    defs: Vec<ObjectDef>,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<SceneObject>, Vec<String>) {
+    match group.mode {
+        Mode::Single => {
+            let rest_index = within / group.candidates().len();
+            place(defs, [0.03, 0.03], rng, &mut |d, r| {
+                let rest =
+                    crate::geometry::quat_wxyz(d.rest_poses[rest_index % d.rest_poses.len()]);
+                let q = yaw(r) * rest;
+                (q, 0.001 - bottom(d, &q))
+            })
+        }
+        Mode::Packed => place_packed(defs, rng),
+        Mode::Pile | Mode::Bin => {
+            // Dropped from 0.1-0.3 m; a crowded drop box stacks the later objects higher.
+            let mut k = 0;
+            place(defs, [0.09, 0.07], rng, &mut |d, r| {
+                let q = random_rotation(r);
+                k += 1;
+                (
+                    q,
+                    0.1 + (0.2 + 0.01 * k as f64) * uniform(r) - bottom(d, &q),
+                )
+            })
+        }
+    }
+}
+
+/// Settles the placed objects (in the drop box for a pile or bin); then the
+/// drop box goes, what fell off goes (named in `removed`), and the rest
+/// settles again. Returns the settled objects, the simulated time and the
+/// last maximum speed.
+fn settle_scene(
+    group: &Group,
+    objects: Vec<SceneObject>,
+    removed: &mut Vec<String>,
+    camera: &SceneCamera,
+    gripper: &GripperModel,
+) -> Result<(Vec<SceneObject>, f64, f64)> {
+    let support = group.support();
+    let drop_box = match group.mode {
+        Mode::Pile => Some((0.12, 0.1, 0.5)),
+        Mode::Bin => Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
+        Mode::Single | Mode::Packed => None,
+    };
+    let (settled, mut total, mut speed) = settle(support, &objects, drop_box, camera, gripper)?;
+    if drop_box.is_none() && settled.iter().all(on_support) {
+        return Ok((settled, total, speed));
+    }
+    let settled = keep_on_support(settled, removed);
+    let (again, t, s) = settle(support, &settled, None, camera, gripper)?;
+    total += t;
+    speed = s;
+    Ok((keep_on_support(again, removed), total, speed))
+}
+
+/// The objects still on the support, bodies renumbered; the others' names
+/// go to `removed`.
+fn keep_on_support(objects: Vec<SceneObject>, removed: &mut Vec<String>) -> Vec<SceneObject> {
+    let (mut kept, fell): (Vec<_>, Vec<_>) = objects.into_iter().partition(on_support);
+    removed.extend(fell.into_iter().map(|o| o.def.name));
+    for (k, o) in kept.iter_mut().enumerate() {
+        o.body = format!("obj_{k}");
+    }
+    kept
 }

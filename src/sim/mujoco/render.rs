@@ -127,6 +127,51 @@ impl<'m> Renderer<'m> {
         camera: usize,
         options: &RenderOptions,
     ) -> Result<RenderedImages> {
+        self.check(data, camera, options)?;
+        self.gl.make_current()?;
+        self.camera.type_ = ffi::mjtCamera::mjCAMERA_FIXED as i32;
+        self.camera.fixedcamid = camera as i32;
+        for (group, visible) in self.option.geomgroup.iter_mut().enumerate() {
+            *visible = u8::from(!options.hidden_groups.contains(&group));
+        }
+        // SAFETY: the GL context is current; model, data and scene belong together.
+        unsafe {
+            ffi::mjv_updateScene(
+                self.model.as_ptr(),
+                data.as_mut_ptr(),
+                &self.option,
+                &self.perturb,
+                &mut self.camera,
+                ffi::mjtCatBit::mjCAT_ALL as i32,
+                &mut *self.scene,
+            );
+        }
+        let w = self.width as usize;
+        let (mut rgb, zbuffer) = self.draw(options, false, true);
+        let (near, far) = self.model.clip_range();
+        let mut depth: Vec<f32> = zbuffer
+            .iter()
+            .map(|&z| linearize_depth(z, near, far))
+            .collect();
+        let mut segmentation = Vec::new();
+        if options.segmentation {
+            let (ids, _) = self.draw(options, true, false);
+            segmentation = self.body_ids(&ids);
+            flip_rows(&mut segmentation, w);
+        }
+        flip_rows(&mut rgb, 3 * w);
+        flip_rows(&mut depth, w);
+        Ok(RenderedImages {
+            width: self.width,
+            height: self.height,
+            rgb,
+            depth,
+            segmentation,
+        })
+    }
+
+    /// Refuses a state of another model, a camera or geom group that does not exist.
+    fn check(&self, data: &Data<'_>, camera: usize, options: &RenderOptions) -> Result<()> {
         if !std::ptr::eq(data.model(), self.model) {
             return Err(Error::Usage(
                 "render: the data belongs to another model than the renderer".into(),
@@ -143,12 +188,19 @@ impl<'m> Renderer<'m> {
                 "render: geom group {g} does not exist (0..6)"
             )));
         }
-        self.gl.make_current()?;
-        self.camera.type_ = ffi::mjtCamera::mjCAMERA_FIXED as i32;
-        self.camera.fixedcamid = camera as i32;
-        for (group, visible) in self.option.geomgroup.iter_mut().enumerate() {
-            *visible = u8::from(!options.hidden_groups.contains(&group));
-        }
+        Ok(())
+    }
+
+    /// Draws the updated scene once (colour, or segmentation ids when
+    /// `segment`) and reads back RGB and, when `with_depth`, the z-buffer,
+    /// rows bottom to top. Requires the GL context current and the scene
+    /// updated (`render` does both).
+    fn draw(
+        &mut self,
+        options: &RenderOptions,
+        segment: bool,
+        with_depth: bool,
+    ) -> (Vec<u8>, Vec<f32>) {
         let (w, h) = (self.width as usize, self.height as usize);
         let viewport = ffi::mjrRect {
             left: 0,
@@ -157,70 +209,36 @@ impl<'m> Renderer<'m> {
             height: h as i32,
         };
         let mut rgb = vec![0u8; 3 * w * h];
-        let mut zbuffer = vec![0f32; w * h];
-        // SAFETY: the GL context is current; model, data, scene and context
-        // belong together; the buffers hold w*h pixels.
+        let mut zbuffer = vec![0f32; if with_depth { w * h } else { 0 }];
+        let z_ptr = if with_depth {
+            zbuffer.as_mut_ptr()
+        } else {
+            std::ptr::null_mut()
+        };
+        self.set_flags(options, segment);
+        // SAFETY: the GL context is current and the scene updated (see above);
+        // the buffers hold w*h pixels (or the depth pointer is null).
         unsafe {
-            ffi::mjv_updateScene(
-                self.model.as_ptr(),
-                data.as_mut_ptr(),
-                &self.option,
-                &self.perturb,
-                &mut self.camera,
-                ffi::mjtCatBit::mjCAT_ALL as i32,
-                &mut *self.scene,
-            );
-            self.set_flags(options, false);
             ffi::mjr_render(viewport, &mut *self.scene, &*self.context);
-            ffi::mjr_readPixels(
-                rgb.as_mut_ptr(),
-                zbuffer.as_mut_ptr(),
-                viewport,
-                &*self.context,
-            );
+            ffi::mjr_readPixels(rgb.as_mut_ptr(), z_ptr, viewport, &*self.context);
         }
-        let (near, far) = self.model.clip_range();
-        let mut depth: Vec<f32> = zbuffer
-            .iter()
-            .map(|&z| linearize_depth(z, near, far))
-            .collect();
-        let mut segmentation = Vec::new();
-        if options.segmentation {
-            let mut ids = vec![0u8; 3 * w * h];
-            // SAFETY: as above; the scene was updated for this state.
-            unsafe {
-                self.set_flags(options, true);
-                ffi::mjr_render(viewport, &mut *self.scene, &*self.context);
-                ffi::mjr_readPixels(
-                    ids.as_mut_ptr(),
-                    std::ptr::null_mut(),
-                    viewport,
-                    &*self.context,
-                );
-                self.set_flags(options, false);
-            }
-            let bodies = self.segment_bodies();
-            segmentation = ids
-                .chunks_exact(3)
-                .map(|p| {
-                    let segid = p[0] as usize | (p[1] as usize) << 8 | (p[2] as usize) << 16;
-                    segid
-                        .checked_sub(1)
-                        .and_then(|s| bodies.get(s).copied())
-                        .unwrap_or(0)
-                })
-                .collect();
-            flip_rows(&mut segmentation, w);
-        }
-        flip_rows(&mut rgb, 3 * w);
-        flip_rows(&mut depth, w);
-        Ok(RenderedImages {
-            width: self.width,
-            height: self.height,
-            rgb,
-            depth,
-            segmentation,
-        })
+        self.set_flags(options, false);
+        (rgb, zbuffer)
+    }
+
+    /// Body id at each pixel of a segmentation pass (ids are RGB-encoded
+    /// scene geom indices + 1; 0 where nothing was drawn).
+    fn body_ids(&self, ids: &[u8]) -> Vec<u32> {
+        let bodies = self.segment_bodies();
+        ids.chunks_exact(3)
+            .map(|p| {
+                let segid = p[0] as usize | (p[1] as usize) << 8 | (p[2] as usize) << 16;
+                segid
+                    .checked_sub(1)
+                    .and_then(|s| bodies.get(s).copied())
+                    .unwrap_or(0)
+            })
+            .collect()
     }
 
     fn set_flags(&mut self, options: &RenderOptions, segment: bool) {
