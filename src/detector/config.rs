@@ -57,6 +57,10 @@ pub struct DetectorConfig {
     /// Planar segments take back the unsegmented pixels beside them within this
     /// distance of their plane: the crease band where normals blur (m). (default: 0.003)
     pub plane_tolerance: f64,
+    /// A segment whose in-plane PCA variances are this close (minor / major)
+    /// has arbitrary PCA axes (a square face): it takes the sides of its
+    /// minimum-area bounding rectangle instead. 1 keeps PCA always. (default: 0.7)
+    pub pca_ambiguous_ratio: f64,
 
     // --- the support: the frame's dominant plane (RANSAC)
     /// Inlier distance of the plane; a segment with 80 % of its points this
@@ -168,6 +172,7 @@ impl Default for DetectorConfig {
             curvature_threshold: 0.03,
             min_segment_points: 60,
             plane_tolerance: 0.003,
+            pca_ambiguous_ratio: 0.7,
             centres_per_axis: 3,
             gap_margin: 0.004,
             gap_noise_points: 4,
@@ -263,6 +268,14 @@ impl DetectorConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be >= 0, got {v}"));
             }
+        }
+        if !(self.pca_ambiguous_ratio.is_finite()
+            && (0.0..=1.0).contains(&self.pca_ambiguous_ratio))
+        {
+            return Err(format!(
+                "pca_ambiguous_ratio must be in [0, 1], got {}",
+                self.pca_ambiguous_ratio
+            ));
         }
         if !(self.cost_resolution.is_finite() && self.cost_resolution > 0.0) {
             return Err(format!(

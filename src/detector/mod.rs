@@ -11,6 +11,10 @@
 //! - A support model (`support.rs`): the paper assumes segments "belong to the
 //!   object"; a single frame also shows the table, so the dominant plane is
 //!   found, its segments get no hypotheses and its half-space is solid.
+//! - Where PCA's in-plane axes are arbitrary (a square face: equal
+//!   variances), a segment takes the sides of its minimum-area bounding
+//!   rectangle as its axes (`pca_ambiguous_ratio`), so a cube is closed
+//!   across a face, not across its diagonal.
 //! - Stage 1 checks the whole hand theta = (l, t, w, d) and the palm at the
 //!   grasp, as Pas & Platt's hand search does, and asks the fingers to reach
 //!   past the object's widest part (or to the support), not a fixed depth:

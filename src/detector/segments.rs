@@ -6,7 +6,8 @@
 use super::cloud::{Cloud, same_surface};
 use super::config::DetectorConfig;
 use crate::geometry::eigen::symmetric2_major_axis;
-use nalgebra::{Matrix3, Vector3};
+use crate::geometry::rectangle::min_area_rectangle_axis;
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 /// Label of pixels in no kept segment.
 pub const UNSEGMENTED: u32 = u32::MAX;
@@ -114,7 +115,7 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
     let segments = segments
         .into_iter()
         .enumerate()
-        .map(|(id, pixels)| describe(cloud, &labels, id as u32, pixels))
+        .map(|(id, pixels)| describe(cloud, &labels, id as u32, pixels, config))
         .collect();
     Segmentation { labels, segments }
 }
@@ -179,8 +180,18 @@ fn snap_to_planes(
     }
 }
 
-/// Centroid, mean normal, in-plane PCA and extents of one segment.
-fn describe(cloud: &Cloud, labels: &[u32], id: u32, pixels: Vec<u32>) -> Segment {
+/// Centroid, mean normal, in-plane axes and extents of one segment. The axes
+/// are PCA's, except where PCA cannot tell them apart (minor / major
+/// variance above `pca_ambiguous_ratio`: a square face, a disc): there the
+/// sides of the minimum-area bounding rectangle, which lie along a square's
+/// edges, as a parallel gripper must close.
+fn describe(
+    cloud: &Cloud,
+    labels: &[u32],
+    id: u32,
+    pixels: Vec<u32>,
+    config: &DetectorConfig,
+) -> Segment {
     let w = cloud.width;
     let count = pixels.len() as f64;
     let mut sum = Vector3::zeros();
@@ -208,7 +219,17 @@ fn describe(cloud: &Cloud, labels: &[u32], id: u32, pixels: Vec<u32>) -> Segment
         e1.dot(&(cov * e2)),
         e2.dot(&(cov * e2)),
     );
-    let (axis, _, _) = symmetric2_major_axis(a, b, c);
+    let (mut axis, l1, l2) = symmetric2_major_axis(a, b, c);
+    if l2 > config.pca_ambiguous_ratio * l1 {
+        let in_plane: Vec<Vector2<f64>> = pixels
+            .iter()
+            .map(|&i| {
+                let d = cloud.points[i as usize].cast::<f64>() - centroid;
+                Vector2::new(d.dot(&e1), d.dot(&e2))
+            })
+            .collect();
+        axis = min_area_rectangle_axis(&in_plane).unwrap_or(axis);
+    }
     let major = (e1 * axis.x + e2 * axis.y).normalize();
     let minor = normal.cross(&major);
     let mut major_extent = (f64::MAX, f64::MIN);

@@ -4,6 +4,7 @@
 pub mod collision;
 pub mod eigen;
 pub mod line;
+pub mod rectangle;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
