@@ -1,7 +1,8 @@
 //! A box lying on a table, rendered: the top-ranked handle closes across the
 //! box's short side (within 5 degrees), is centred on the top face (within
 //! 1 cm), and its two boundary lines lie on the box's two long edges (within
-//! 2 px) and are parallel; also when its segment is eroded by 1 cm.
+//! 2 px) and are parallel; also when its segment is eroded by 1 cm. On a
+//! noisy sensor its fingers still reach down to the table.
 
 mod common;
 
@@ -30,6 +31,44 @@ fn an_eroded_segment_still_gets_its_lines_on_the_true_edges() {
         ..Default::default()
     };
     check_top_handle(config, 0.01);
+}
+
+/// Kinect v1 noise on the box's sides cannot stop the fingers short: the
+/// top handle's fingers go down beside the whole side, to the table less
+/// the support clearance (3 mm), over several noise draws. The deepest
+/// grasp holds best: fingertips a few millimetres down a box slip.
+#[test]
+fn on_a_noisy_sensor_the_fingers_reach_down_to_the_table() {
+    use edgegrasp::sensor::noise::{DepthNoise, NoiseModel, apply};
+    let body = format!(
+        r#"<body pos="{} {} {}" euler="0 0 {YAW_DEG}"><geom type="box" size="{} {} {}" rgba=".8 .15 .1 1"/></body>"#,
+        CENTER[0], CENTER[1], CENTER[2], HALF[0], HALF[1], HALF[2]
+    );
+    let cam = common::camera_looking_down([CENTER[0], CENTER[1], CENTER[2]], 0.6, 25.0);
+    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
+    let model = NoiseModel {
+        depth: DepthNoise::KinectV1,
+        color_sigma: 2.0,
+    };
+    let height = 2.0 * HALF[2];
+    for seed in 1..=4 {
+        let frame = apply(&view.frame, &model, seed);
+        let detection = edgegrasp::detector::Detector::new(
+            edgegrasp::detector::DetectorConfig::default(),
+            edgegrasp::gripper::GripperModel::franka_hand(),
+        )
+        .detect(&frame);
+        let top = detection
+            .handles()
+            .next()
+            .unwrap_or_else(|| panic!("seed {seed}: no valid handle"));
+        assert!(
+            top.grasp_depth > height - 0.008 && top.grasp_depth <= height,
+            "seed {seed}: grasp depth {:.1} mm on a {:.1} mm tall box",
+            top.grasp_depth * 1e3,
+            height * 1e3
+        );
+    }
 }
 
 /// The box's top handle under `config`, whose top-face segment must stop at

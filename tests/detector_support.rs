@@ -3,7 +3,8 @@
 //! hypothesis lies on the table, and no finger or palm of any hypothesis that
 //! passes stage 1 enters the table's half-space. A lying cylinder: the
 //! accepted handle's fingertips reach below its axis; a hand whose fingers
-//! are too short to get there is rejected by stage 1.
+//! are too short to get there is rejected by stage 1. A box in a bin: no
+//! hypothesis lies on the bin's walls or rims.
 
 mod common;
 
@@ -174,4 +175,44 @@ fn a_finger_in_unseen_space_fails_stage_1() {
             .map(|c| c.gap_finding.clone())
             .collect::<Vec<_>>()
     );
+}
+
+/// A bin 40 x 30 cm inside, walls 2 cm thick and 8 cm tall, on the ground,
+/// with a box in it; seen from 0.7 m, a little tilted, as the pile suite's
+/// bin scenes are.
+#[test]
+fn no_hypothesis_on_a_bins_walls() {
+    let (hx, hy, t, height) = (0.2, 0.15, 0.01, 0.08);
+    let mut bodies = String::new();
+    for (x, y, sx, sy) in [
+        (0.0, hy + t, hx + 2.0 * t, t),
+        (0.0, -hy - t, hx + 2.0 * t, t),
+        (hx + t, 0.0, t, hy),
+        (-hx - t, 0.0, t, hy),
+    ] {
+        bodies += &format!(
+            r#"<geom type="box" pos="{x} {y} {z}" size="{sx} {sy} {z}" rgba=".5 .4 .3 1"/>"#,
+            z = height / 2.0
+        );
+    }
+    bodies += r#"<body pos=".05 .02 .02" euler="0 0 30"><geom type="box" size=".06 .025 .02" rgba=".2 .3 .8 1"/></body>"#;
+    let cam = common::camera_looking_down([0.0, 0.0, 0.0], 0.7, 15.0);
+    let view = common::render_xml(&common::world(640, 480, &bodies, &cam.xml("cam")), "cam");
+    let pose = view.frame.world_from_camera.unwrap();
+    let mut config = DetectorConfig::default();
+    config.stages.gap = false; // every hypothesis, whatever stage 1 says
+    let d = Detector::new(config, GripperModel::franka_hand()).detect(&view.frame);
+    assert!(!d.candidates.is_empty(), "no hypothesis on the box");
+    for c in &d.candidates {
+        let p = pose * Point3::from(Vector3::from(c.center));
+        let in_wall = p.x.abs() > hx - 0.005 || p.y.abs() > hy - 0.005;
+        assert!(
+            !in_wall,
+            "hypothesis {} on the bin at ({:.3}, {:.3}, {:.3})",
+            c.id, p.x, p.y, p.z
+        );
+    }
+    let on =
+        Detector::new(DetectorConfig::default(), GripperModel::franka_hand()).detect(&view.frame);
+    assert!(on.handles().next().is_some(), "no valid handle on the box");
 }

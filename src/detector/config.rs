@@ -77,6 +77,10 @@ pub struct DetectorConfig {
     pub support_clearance: f64,
     /// A handle's centre stands at least this high above the support (m). (default: 0.01)
     pub min_object_height: f64,
+    /// A segment longer than this is fixed structure (a bin's wall or rim, a
+    /// table edge), not an object: it gets no hypotheses; objects to pick
+    /// are shorter (m). (default: 0.25)
+    pub max_object_length: f64,
 
     // --- stage 1: the gap test (criterion 1)
     /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
@@ -85,7 +89,8 @@ pub struct DetectorConfig {
     pub gap_margin: f64,
     /// Points a finger slab may hold and still count as free (sensor noise). (default: 4)
     pub gap_noise_points: usize,
-    /// Shallowest useful grasp: how far the fingers must reach below the top (m). (default: 0.008)
+    /// Shallowest useful grasp: how far the fingers must reach below the top
+    /// where there is no free gap for their full length l (m). (default: 0.008)
     pub min_grasp_depth: f64,
     /// The fingers must reach this far past the object's widest part between
     /// them (m): closing above it squeezes the object out. (default: 0.005)
@@ -186,6 +191,7 @@ impl Default for DetectorConfig {
             support_min_fraction: 0.2,
             support_clearance: 0.003,
             min_object_height: 0.01,
+            max_object_length: 0.25,
             canny_sigma: 1.0,
             canny_low: 40.0,
             canny_high: 100.0,
@@ -239,6 +245,7 @@ impl DetectorConfig {
             ("parallel_max_deg", self.parallel_max_deg),
             ("axis_max_deg", self.axis_max_deg),
             ("support_distance", self.support_distance),
+            ("max_object_length", self.max_object_length),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

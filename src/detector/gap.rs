@@ -16,7 +16,7 @@ use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_fraction};
 use super::segments::Segment;
-use super::support::Support;
+use super::support::{Support, is_structure};
 use crate::gripper::GripperModel;
 use nalgebra::Vector3;
 
@@ -123,8 +123,8 @@ fn centre_offsets(extent: (f64, f64), finger_width: f64, count: usize) -> Vec<f6
 }
 
 /// All stage-1 hypotheses of a frame (every candidate when the gap stage is
-/// off): none on segments that lie on the support, nor closer to it than
-/// `min_object_height`.
+/// off): none on segments that lie on the support or are fixed structure
+/// (a bin's walls), nor closer to the support than `min_object_height`.
 pub fn gap_hypotheses(
     cloud: &Cloud,
     segments: &[Segment],
@@ -134,7 +134,7 @@ pub fn gap_hypotheses(
 ) -> Vec<GapHypothesis> {
     let mut out = Vec::new();
     for seg in segments {
-        if support.is_some_and(|s| s.holds(cloud, seg, config)) {
+        if support.is_some_and(|s| s.holds(cloud, seg, config)) || is_structure(seg, config) {
             continue;
         }
         let axes = [
@@ -262,9 +262,12 @@ fn object_points(
 }
 
 /// Criterion 1 for one centre and closing axis. The free gaps are first
-/// sought where a finger can go `min_grasp_depth` down; when the object
-/// turns out to widen below that (the fingers would close above its widest
-/// part), they are sought again as deep as the widest part needs.
+/// sought where the fingers can go their full length l down (or to the
+/// support): the deepest grasp holds best, and noise on the object's sides
+/// cannot stop fingers placed beside all of them. Where there is no such
+/// gap, they are sought where a finger can go `min_grasp_depth` down; when
+/// the object turns out to widen below that (the fingers would close above
+/// its widest part), again as deep as the widest part needs.
 #[allow(clippy::too_many_arguments)]
 pub fn examine_gap(
     cloud: &Cloud,
@@ -276,9 +279,8 @@ pub fn examine_gap(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
-    let mut depth = config.min_grasp_depth;
-    loop {
-        let h = examine_gap_at(
+    let at = |depth: f64| {
+        examine_gap_at(
             cloud,
             segment,
             frame,
@@ -287,7 +289,15 @@ pub fn examine_gap(
             support,
             hand,
             config,
-        );
+        )
+    };
+    let deepest = at(hand.finger_length);
+    if deepest.pass_gap {
+        return deepest;
+    }
+    let mut depth = config.min_grasp_depth;
+    loop {
+        let h = at(depth);
         if h.pass_gap || h.required_depth <= depth + 1e-4 || depth >= hand.finger_length {
             return h;
         }

@@ -18,7 +18,11 @@
 //! - Stage 1 checks the whole hand theta = (l, t, w, d) and the palm at the
 //!   grasp, as Pas & Platt's hand search does, and asks the fingers to reach
 //!   past the object's widest part (or to the support), not a fixed depth:
-//!   fingers that close above a cylinder's axis squeeze it out.
+//!   fingers that close above a cylinder's axis squeeze it out. Gaps are
+//!   first sought for the fingers' full length l (or down to the support),
+//!   so a grasp goes as deep as the free space allows.
+//! - Fixed structure: a segment longer than `max_object_length` (a bin's
+//!   wall or rim, a table edge) gets no hypotheses.
 //! - The free gap is searched outwards from the segment's edge rather than
 //!   placed at it (the object's own sides and crease band are no obstacle).
 //! - Stage 2's E_s are the object's silhouette points between the free gaps
@@ -35,10 +39,12 @@
 //!   width, axes within 10 deg) get no rank. `ablate` and `sweep` use the
 //!   same function (`cost::rank`).
 //! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d).
-//! - Not built: unseen space behind observed surfaces is still free for the
-//!   gap and occlusion tests (except that a side still widening where it
-//!   leaves the view is assumed to widen further), and bin walls are not
-//!   modelled apart from the dominant plane.
+//! - Unseen space: a finger slab at the grasp more than
+//!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1.
+//!   Not built: the same for the palm and the stage-3 swept volume; bin
+//!   walls as planes (a wall or rim broken by noise into pieces shorter than
+//!   `max_object_length` still gets hypotheses); a support plane or region
+//!   of interest named in camera.json.
 //!
 //! One numbering everywhere (code, CSV, reports): stage 1 is the gap test
 //! (the paper's criterion 1), stage 2 the parallel test (criterion 3), stage 3

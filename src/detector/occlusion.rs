@@ -74,11 +74,11 @@ pub fn occlusion_filter(
         .iter()
         .map(|b| points_in_box(cloud, &h.frame, b).len())
         .sum();
-    let enters_support = support.is_some_and(|sp| {
-        boxes
-            .iter()
-            .any(|b| sp.box_floor(&h.frame, b) < config.support_clearance)
-    });
+    // Stage 1 kept the fingers `support_clearance` off the support at the
+    // grasp; the swept boxes lie a gap margin outside them (so lower on a
+    // tilted approach) and fail only where they would really enter it.
+    let enters_support =
+        support.is_some_and(|sp| boxes.iter().any(|b| sp.box_floor(&h.frame, b) < 0.0));
     let pass_occlusion = (points_in_path <= config.occlusion_noise_points && !enters_support)
         || !config.stages.occlusion;
     Occlusion {

@@ -56,6 +56,14 @@ impl Support {
     }
 }
 
+/// Whether a segment is fixed structure rather than an object: longer than
+/// any object the hand is asked to pick (`max_object_length`), as a bin's
+/// wall or rim, a table's edge or a robot's rail are. Off with the support
+/// model (`stages.support`).
+pub fn is_structure(seg: &Segment, config: &DetectorConfig) -> bool {
+    config.stages.support && seg.major_extent.1 - seg.major_extent.0 > config.max_object_length
+}
+
 /// SplitMix64 as a stream: the seeded, portable draws of the RANSAC samples.
 fn splitmix(state: &mut u64) -> u64 {
     let out = crate::geometry::splitmix64(*state);

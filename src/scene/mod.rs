@@ -186,10 +186,11 @@ impl Scene {
 }
 
 impl SceneView {
-    /// Writes the noisy frame (`color.png`, `depth.png`, `camera.json`), the
-    /// clean depth (`depth_clean.png`) and `segmentation.png` into `dir`.
+    /// Writes the noisy frame (`color.png`, `depth.png`, `camera.json`; and
+    /// `depth.npy`, unrounded: `detect` on it sees what `eval` saw), the clean
+    /// depth (`depth_clean.png`) and `segmentation.png` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-        use crate::sensor::frame::{depth_to_mm, encode_u16_png, write_frame};
+        use crate::sensor::frame::{depth_to_mm, encode_depth_npy, encode_u16_png, write_frame};
         let (w, h) = (self.noisy.width(), self.noisy.height());
         let ids: Vec<u16> = self
             .clean
@@ -203,6 +204,7 @@ impl SceneView {
                 encode_u16_png(&depth_to_mm(&self.clean.frame.depth), w, h)?,
             ),
             ("segmentation.png", encode_u16_png(&ids, w, h)?),
+            ("depth.npy", encode_depth_npy(&self.noisy.depth, w, h)),
         ];
         write_frame(dir, &self.noisy, extra)
     }

@@ -80,6 +80,29 @@ pub fn encode_rgb_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
     encode_png(rgb, width, height, ExtendedColorType::Rgb8)
 }
 
+/// `.npy` bytes (format 1.0) of a float32 depth image in metres, shape
+/// (height, width), NaN where there is no reading: the depth exactly as the
+/// detector saw it, where `depth.png` rounds to millimetres.
+pub fn encode_depth_npy(depth: &[f32], width: u32, height: u32) -> Vec<u8> {
+    let dict =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({height}, {width}), }}");
+    // Magic (6) + version (2) + header length (2) + dict, padded with spaces
+    // and a newline to a multiple of 64 bytes.
+    let unpadded = 10 + dict.len() + 1;
+    let header = format!(
+        "{dict}{}\n",
+        " ".repeat(unpadded.div_ceil(64) * 64 - unpadded)
+    );
+    let mut out = Vec::with_capacity(10 + header.len() + 4 * depth.len());
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for d in depth {
+        out.extend_from_slice(&d.to_le_bytes());
+    }
+    out
+}
+
 /// PNG bytes of a 16-bit grey image.
 pub fn encode_u16_png(values: &[u16], width: u32, height: u32) -> Result<Vec<u8>> {
     let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
@@ -114,6 +137,21 @@ pub fn write_frame(dir: &Path, frame: &Frame, extra: Vec<(&str, Vec<u8>)>) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn depth_npy_reads_back_exactly() {
+        let depth = [0.5f32, 1.234_567, f32::NAN, 2.0, 0.25, 3.5];
+        let bytes = encode_depth_npy(&depth, 3, 2);
+        assert_eq!((bytes.len() - 4 * depth.len()) % 64, 0);
+        let back = crate::sensor::read::depth_from_npy(Path::new("t.npy"), &bytes).unwrap();
+        assert_eq!((back.width, back.height), (3, 2));
+        for (a, b) in depth.iter().zip(&back.pixels) {
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{a} {b}"
+            );
+        }
+    }
 
     #[test]
     fn depth_to_mm_rounds_and_marks_missing() {
