@@ -14,8 +14,12 @@ pub struct Rate {
 }
 
 impl std::fmt::Display for Rate {
-    /// `72.3 % [65.1, 78.6] (n = 120)`: percent, then the Wilson interval.
+    /// `72.3 % [65.1, 78.6] (n = 120)`: percent, then the Wilson interval;
+    /// `- (n = 0)` where nothing was measured.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.n == 0 {
+            return write!(f, "- (n = 0)");
+        }
         write!(
             f,
             "{:.1} % [{:.1}, {:.1}] (n = {})",

@@ -63,11 +63,11 @@ pub fn report_md(s: &Summary) -> String {
         ));
     }
     if !s.per_object.is_empty() {
-        md.push_str("\n## Precision per object, single-object scenes (the paper's Table 1)\n\n| object (paper's) | first stage | after parallel | overall | paper |\n|---|---|---|---|---|\n");
+        md.push_str("\n## Per object, single-object scenes (precision: the paper's Table 1)\n\n| object (paper's) | first stage | after parallel | overall | paper | coverage | success@1 |\n|---|---|---|---|---|---|---|\n");
         for (name, table) in &s.per_object {
             let paper = PAPER_TABLE_1.iter().find(|p| p.0 == name);
             md.push_str(&format!(
-                "| {name} ({}) | {} | {} | {} | {} |\n",
+                "| {name} ({}) | {} | {} | {} | {} | {} | {} |\n",
                 paper.map_or("-", |p| p.1),
                 pct(table.get("stage1")),
                 pct(table.get("stage2")),
@@ -75,7 +75,9 @@ pub fn report_md(s: &Summary) -> String {
                 paper.map_or("-".into(), |p| format!(
                     "{} / {} / {} %",
                     p.2[0], p.2[1], p.2[2]
-                ))
+                )),
+                pct(table.get("coverage")),
+                pct(table.get("at1")),
             ));
         }
     }

@@ -93,6 +93,7 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     Ok(SceneResult {
         record: SceneRecord {
             index,
+            objects: scene.objects.iter().map(|o| o.def.name.clone()).collect(),
             rows,
             render_ms,
             detect_ms,

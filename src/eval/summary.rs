@@ -93,6 +93,8 @@ impl CandidateRow {
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneRecord {
     pub index: usize,
+    /// The objects on the table (their definitions' names).
+    pub objects: Vec<String>,
     pub rows: Vec<CandidateRow>,
     pub render_ms: f64,
     pub detect_ms: f64,
@@ -138,7 +140,10 @@ pub struct Summary {
     /// Frames with at least one valid handle.
     pub coverage: Rate,
     pub outcomes: BTreeMap<String, usize>,
-    /// Per object, precision after each stage (single-object scenes only: the paper's Table 1).
+    /// Per object, single-object scenes only (the paper's Table 1): precision
+    /// after each stage (stage1..3), and over that object's frames `coverage`
+    /// and `at1` (success@1), so an object the detector never proposes a
+    /// handle on shows too.
     pub per_object: BTreeMap<String, BTreeMap<String, Rate>>,
     pub timing_ms: BTreeMap<String, Spread>,
 }
@@ -147,6 +152,24 @@ fn rate(rows: &[&CandidateRow], pick: impl Fn(&CandidateRow) -> bool) -> Rate {
     wilson(
         rows.iter().filter(|r| pick(r)).count() as u64,
         rows.len() as u64,
+    )
+}
+
+/// A frame with at least one valid handle.
+fn covers(s: &SceneRecord) -> bool {
+    s.rows.iter().any(|r| r.rank.is_some())
+}
+
+/// A frame whose top-ranked handle succeeded in physics.
+fn picks(s: &SceneRecord) -> bool {
+    s.rows.iter().any(|r| r.rank == Some(1) && r.success == 1)
+}
+
+/// The share of frames for which `pick` holds.
+fn frame_rate(frames: &[&SceneRecord], pick: fn(&SceneRecord) -> bool) -> Rate {
+    wilson(
+        frames.iter().filter(|s| pick(s)).count() as u64,
+        frames.len() as u64,
     )
 }
 
@@ -163,17 +186,10 @@ fn precision(rows: &[&CandidateRow]) -> BTreeMap<String, Rate> {
 /// The summary of a run, from its rows (and the scenes' timings).
 pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) -> Summary {
     let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
+    let all: Vec<&SceneRecord> = results.iter().collect();
     let frames = results.len();
     // success@1 over every frame: a frame without a valid handle is a failed pick.
     let acting = results.iter().filter(|s| !s.rows.is_empty()).count();
-    let covered = results
-        .iter()
-        .filter(|s| s.rows.iter().any(|r| r.rank.is_some()))
-        .count();
-    let top1 = results
-        .iter()
-        .filter(|s| s.rows.iter().any(|r| r.rank == Some(1) && r.success == 1))
-        .count();
     let top5: Vec<&CandidateRow> = rows
         .iter()
         .copied()
@@ -194,15 +210,23 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
     let mut per_object = BTreeMap::new();
     let objects: std::collections::BTreeSet<&str> = single
         .iter()
-        .flat_map(|s| s.rows.iter().map(|r| r.object.as_str()))
+        .flat_map(|s| s.objects.iter().map(String::as_str))
         .collect();
     for name in objects {
-        let of: Vec<&CandidateRow> = single
+        let frames: Vec<&SceneRecord> = single
+            .iter()
+            .copied()
+            .filter(|s| s.objects.iter().any(|o| o == name))
+            .collect();
+        let of: Vec<&CandidateRow> = frames
             .iter()
             .flat_map(|s| &s.rows)
             .filter(|r| r.object == name)
             .collect();
-        per_object.insert(name.to_string(), precision(&of));
+        let mut table = precision(&of);
+        table.insert("coverage".into(), frame_rate(&frames, covers));
+        table.insert("at1".into(), frame_rate(&frames, picks));
+        per_object.insert(name.to_string(), table);
     }
     let timing_ms = BTreeMap::from([
         (
@@ -233,13 +257,94 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
         candidates: rows.len(),
         precision: precision(&rows),
         success: BTreeMap::from([
-            ("at1".to_string(), wilson(top1 as u64, frames as u64)),
+            ("at1".to_string(), frame_rate(&all, picks)),
             ("at5".to_string(), rate(&top5, |r| r.success == 1)),
             ("all".to_string(), rate(&rows, |r| r.success == 1)),
         ]),
-        coverage: wilson(covered as u64, frames as u64),
+        coverage: frame_rate(&all, covers),
         outcomes,
         per_object,
         timing_ms,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(scene: usize, object: &str, rank: Option<usize>, success: u8) -> CandidateRow {
+        CandidateRow {
+            scene,
+            object: object.into(),
+            candidate: 0,
+            stage: if rank.is_some() { 3 } else { 1 },
+            pass_parallel: u8::from(rank.is_some()),
+            pass_occlusion: u8::from(rank.is_some()),
+            rank,
+            duplicate_of: None,
+            segment: 0,
+            centre_offset: 0.0,
+            cost: None,
+            a_b: None,
+            a_axis: None,
+            center_x: 0.0,
+            center_y: 0.0,
+            c_z: 0.5,
+            closing_x: 1.0,
+            closing_y: 0.0,
+            closing_z: 0.0,
+            width: 0.03,
+            grasp_depth: 0.02,
+            approach_down: 1.0,
+            label: success,
+            label_reason: String::new(),
+            outcome: if success == 1 {
+                Outcome::Success
+            } else {
+                Outcome::Slipped
+            },
+            success,
+            trial_ms: 0.0,
+        }
+    }
+
+    fn scene(index: usize, object: &str, rows: Vec<CandidateRow>) -> SceneRecord {
+        SceneRecord {
+            index,
+            objects: vec![object.into()],
+            rows,
+            render_ms: 0.0,
+            detect_ms: 0.0,
+            trial_wall_ms: Vec::new(),
+        }
+    }
+
+    /// Four single-object frames: a soap bar picked, a soap bar whose only
+    /// handle slipped, a battery with a rejected hypothesis, a battery with
+    /// none at all. Per object and overall, coverage and success@1 count
+    /// every frame, also the one without a row.
+    #[test]
+    fn coverage_and_success_at_1_count_frames_without_handles() {
+        let suite = Suite::from_toml(
+            "name = \"t\"\nseed = 1\n[[groups]]\nmode = \"single\"\nscenes = 4\nobjects = 1\nobject_set = [\"paper\"]\n",
+        )
+        .unwrap();
+        let records = vec![
+            scene(0, "soap_bar", vec![row(0, "soap_bar", Some(1), 1)]),
+            scene(1, "soap_bar", vec![row(1, "soap_bar", Some(1), 0)]),
+            scene(2, "battery", vec![row(2, "battery", None, 0)]),
+            scene(3, "battery", Vec::new()),
+        ];
+        let s = summarize(&suite, &records, Vec::new());
+        let (at1, coverage) = (&s.success["at1"], &s.coverage);
+        assert_eq!((at1.n, coverage.n), (4, 4));
+        assert!((at1.rate - 0.25).abs() < 1e-12 && (coverage.rate - 0.5).abs() < 1e-12);
+        let soap = &s.per_object["soap_bar"];
+        assert!((soap["coverage"].rate - 1.0).abs() < 1e-12);
+        assert!((soap["at1"].rate - 0.5).abs() < 1e-12);
+        let battery = &s.per_object["battery"];
+        assert_eq!((battery["coverage"].n, battery["stage1"].n), (2, 1));
+        assert_eq!(battery["coverage"].rate, 0.0);
+        assert_eq!(s.frames_without_hypotheses, 1);
     }
 }
