@@ -135,8 +135,10 @@ fn fingers_reach_below_a_lying_cylinders_axis_or_stage_1_rejects_the_hand() {
 
 /// Unseen space is not free: a tall box seen obliquely hides the space
 /// behind it, so a hand closing towards the camera would put its far finger
-/// where nothing was observed; stage 1 rejects it. With the test switched
-/// off (`max_unseen_fraction = 1`) the same hypothesis passes stage 1.
+/// where nothing was observed (with the test switched off,
+/// `max_unseen_fraction = 1`, such a finger is more than a quarter unseen);
+/// stage 1 rejects every such hand, and no hand that passes stage 1 has a
+/// finger more than `max_unseen_fraction` unseen.
 #[test]
 fn a_finger_in_unseen_space_fails_stage_1() {
     let body =
@@ -144,42 +146,53 @@ fn a_finger_in_unseen_space_fails_stage_1() {
     let cam = common::camera_looking_down([0.0, 0.0, 0.08], 0.5, 40.0);
     let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
     let pose = view.frame.world_from_camera.unwrap();
-    let hypotheses_along_y = |config: DetectorConfig| {
+    let along_y = |config: DetectorConfig| {
         let mut config = config;
         config.stages.gap = false;
         let d = Detector::new(config, GripperModel::franka_hand()).detect(&view.frame);
         d.candidates
-            .into_iter()
+            .iter()
             .filter(|c| {
                 let top = (pose * Point3::from(Vector3::from(c.center))).z > 0.075;
                 let along_y = (pose.rotation * Vector3::from(c.closing)).y.abs() > 0.95;
                 top && along_y
             })
+            .map(|c| (c.gap_finding.clone(), d.hypotheses[c.id].unseen))
             .collect::<Vec<_>>()
     };
-    let seen = hypotheses_along_y(DetectorConfig::default());
+    let seen = along_y(DetectorConfig::default());
     assert!(!seen.is_empty(), "no hypothesis across the box's top");
-    for c in &seen {
-        let why = c.gap_finding.as_deref().unwrap_or("passed");
-        assert!(why.contains("unseen"), "{why}");
+    for (why, _) in &seen {
+        let why = why.as_deref().unwrap_or("passed");
+        assert!(
+            why.contains("unseen") || why.contains("out of view"),
+            "{why}"
+        );
     }
-    let blind = hypotheses_along_y(DetectorConfig {
+    let blind = along_y(DetectorConfig {
         max_unseen_fraction: 1.0,
         ..Default::default()
     });
     assert!(
-        blind.iter().any(|c| c.gap_finding.is_none()),
-        "{:?}",
-        blind
-            .iter()
-            .map(|c| c.gap_finding.clone())
-            .collect::<Vec<_>>()
+        blind.iter().any(|(_, u)| u.iter().any(|&f| f > 0.25)),
+        "{blind:?}"
     );
+    let d =
+        Detector::new(DetectorConfig::default(), GripperModel::franka_hand()).detect(&view.frame);
+    for c in d.candidates.iter().filter(|c| c.pass_gap) {
+        let u = d.hypotheses[c.id].unseen;
+        assert!(
+            u.iter().all(|&f| f <= 0.25),
+            "hypothesis {}: {u:?} unseen",
+            c.id
+        );
+    }
 }
 
 /// A bin 40 x 30 cm inside, walls 2 cm thick and 8 cm tall, on the ground,
 /// with a box in it; seen from 0.7 m, a little tilted, as the pile suite's
-/// bin scenes are.
+/// bin scenes are. The box closes across the tilt, so that neither finger
+/// goes down in its shadow (unseen space, which stage 1 refuses).
 #[test]
 fn no_hypothesis_on_a_bins_walls() {
     let (hx, hy, t, height) = (0.2, 0.15, 0.01, 0.08);
@@ -195,7 +208,7 @@ fn no_hypothesis_on_a_bins_walls() {
             z = height / 2.0
         );
     }
-    bodies += r#"<body pos=".05 .02 .02" euler="0 0 30"><geom type="box" size=".06 .025 .02" rgba=".2 .3 .8 1"/></body>"#;
+    bodies += r#"<body pos=".05 .02 .02" euler="0 0 100"><geom type="box" size=".06 .025 .02" rgba=".2 .3 .8 1"/></body>"#;
     let cam = common::camera_looking_down([0.0, 0.0, 0.0], 0.7, 15.0);
     let view = common::render_xml(&common::world(640, 480, &bodies, &cam.xml("cam")), "cam");
     let pose = view.frame.world_from_camera.unwrap();

@@ -58,15 +58,17 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
         std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
         path
     };
-    // Precision over all stage-1 hypotheses, as if measured on 1000 of them.
+    // Success over every hypothesis, as if measured on 1000 of them (a rate
+    // low enough to be raised a full 20 points).
+    assert!(summary["success"]["all"]["rate"].as_f64().unwrap() <= 0.8);
     let (code, out, err) = nightly(
-        &raised("precision", "stage1", Some(1000)),
+        &raised("success", "all", Some(1000)),
         &dir.path().join("drop"),
         false,
     );
     assert_eq!(code, 1, "{out}{err}");
     assert!(
-        err.contains("precision.stage1") && out.contains("REGRESSION"),
+        err.contains("success.all") && out.contains("REGRESSION"),
         "{out}{err}"
     );
     // success@1 has one sample per frame: three here.

@@ -92,6 +92,9 @@ pub struct DetectorConfig {
     /// Shallowest useful grasp: how far the fingers must reach below the top
     /// where there is no free gap for their full length l (m). (default: 0.008)
     pub min_grasp_depth: f64,
+    /// Stage 1 tries the grasp at the fingers' full length l first, then
+    /// this much shallower each time down to `min_grasp_depth` (m). (default: 0.01)
+    pub depth_step: f64,
     /// The fingers must reach this far past the object's widest part between
     /// them (m): closing above it squeezes the object out. (default: 0.005)
     pub widest_margin: f64,
@@ -182,6 +185,7 @@ impl Default for DetectorConfig {
             gap_margin: 0.004,
             gap_noise_points: 4,
             min_grasp_depth: 0.008,
+            depth_step: 0.01,
             widest_margin: 0.005,
             max_unseen_fraction: 0.25,
             unseen_margin: 0.01,
@@ -246,6 +250,7 @@ impl DetectorConfig {
             ("axis_max_deg", self.axis_max_deg),
             ("support_distance", self.support_distance),
             ("max_object_length", self.max_object_length),
+            ("depth_step", self.depth_step),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -38,7 +38,8 @@ pub struct GapHypothesis {
     /// coming within `support_clearance` of the support (m), at most l.
     pub grasp_depth: f64,
     /// How far they must reach: past the object's widest part (+ margin), at
-    /// least `min_grasp_depth`; less when the support comes first (m).
+    /// least `min_grasp_depth`; less when the support comes first; infinite
+    /// where a side widens out of view and the support is out of reach (m).
     pub required_depth: f64,
     /// Points in the palm at the grasp pose, or usize::MAX when the palm
     /// would enter the support.
@@ -80,6 +81,11 @@ impl GapHypothesis {
             Some("gap: the palm would enter the support".into())
         } else if blocked(self.palm_points) {
             Some(format!("gap: {} points in the palm", self.palm_points))
+        } else if self.required_depth.is_infinite() {
+            Some(format!(
+                "gap: a side widens out of view; the fingers reach {:.3} m, not the support",
+                self.grasp_depth
+            ))
         } else if self.grasp_depth < self.required_depth || self.grasp_depth <= 0.0 {
             Some(format!(
                 "gap: the fingers reach {:.3} m, {:.3} m needed (past the widest part)",
@@ -238,10 +244,29 @@ fn gap_start(
         let k = ((q.x.abs() - edge) / bin).max(0.0) as usize;
         occupied[k.min(bins - 1)] += 1;
     }
+    // Unseen space is not free: a bin whose column below the top lies more
+    // than `max_unseen_fraction` behind observed surfaces is no gap, so the
+    // finger is placed beyond the object's shadow where the opening allows.
+    let hidden: Vec<bool> = (0..bins)
+        .map(|k| {
+            let a = edge + k as f64 * bin;
+            let column = if sign > 0.0 {
+                (a, a + bin)
+            } else {
+                (-a - bin, -a)
+            };
+            let b = LocalBox::new(column, (-half_w, half_w), (top - depth, top));
+            unseen_fraction(cloud, frame, &b, 0.005, config.unseen_margin)
+                > config.max_unseen_fraction
+        })
+        .collect();
     let run = (need / bin).ceil() as usize;
     let max_start = ((reach / bin).floor() as usize).min(bins.saturating_sub(run));
     (0..=max_start)
-        .find(|&k| occupied[k..k + run].iter().sum::<usize>() <= config.gap_noise_points)
+        .find(|&k| {
+            occupied[k..k + run].iter().sum::<usize>() <= config.gap_noise_points
+                && !hidden[k..k + run].iter().any(|&h| h)
+        })
         .map(|k| edge + k as f64 * bin)
 }
 
@@ -261,13 +286,14 @@ fn object_points(
     pts
 }
 
-/// Criterion 1 for one centre and closing axis. The free gaps are first
-/// sought where the fingers can go their full length l down (or to the
-/// support): the deepest grasp holds best, and noise on the object's sides
-/// cannot stop fingers placed beside all of them. Where there is no such
-/// gap, they are sought where a finger can go `min_grasp_depth` down; when
-/// the object turns out to widen below that (the fingers would close above
-/// its widest part), again as deep as the widest part needs.
+/// Criterion 1 for one centre and closing axis, at the deepest grasp that
+/// passes: the free gaps are sought where the fingers can go their full
+/// length l down (or to the support), then `depth_step` shallower each try,
+/// down to `min_grasp_depth`. The deepest grasp holds best; noise on the
+/// object's sides cannot stop fingers placed beside all of them; a shallower
+/// one may keep the fingers out of space the camera cannot see. Each try
+/// also asks the fingers to reach past the object's widest part. When none
+/// passes, the deepest try says why (what stops a good grasp).
 #[allow(clippy::too_many_arguments)]
 pub fn examine_gap(
     cloud: &Cloud,
@@ -295,13 +321,19 @@ pub fn examine_gap(
     if deepest.pass_gap {
         return deepest;
     }
-    let mut depth = config.min_grasp_depth;
-    loop {
+    let mut depth = hand.finger_length - config.depth_step;
+    while depth > config.min_grasp_depth + 1e-9 {
         let h = at(depth);
-        if h.pass_gap || h.required_depth <= depth + 1e-4 || depth >= hand.finger_length {
+        if h.pass_gap {
             return h;
         }
-        depth = h.required_depth.min(hand.finger_length);
+        depth -= config.depth_step;
+    }
+    let shallowest = at(config.min_grasp_depth.min(hand.finger_length));
+    if shallowest.pass_gap {
+        shallowest
+    } else {
+        deepest
     }
 }
 
@@ -358,8 +390,10 @@ fn examine_gap_at(
     };
     let span = plus + minus;
     let inner = span / 2.0;
-    let (grasp_depth, blocked_points) =
+    let (free_depth, blocked_points) =
         finger_slabs(cloud, &frame, (inner, top), support, hand, config);
+    // This try's grasp goes no deeper than it was asked to (a deeper try came first).
+    let grasp_depth = free_depth.min(depth);
     let mut required_depth = required_depth(cloud, &frame, inner, top, support, hand, config);
     let grasp_depth = match support {
         Some(sp) => {
@@ -376,10 +410,17 @@ fn examine_gap_at(
     // a top the fingers reach the full l below.
     let palm_bottom = top - grasp_depth + l + config.gap_margin;
     let palm_points = palm_points(cloud, &frame, palm_bottom, support, hand, config);
-    // The fingers at the grasp must not go where the camera cannot see.
+    // The fingers at the grasp must not go where the camera cannot see: the
+    // share is of their reach below the top, where the object could hide
+    // (above it the camera sees the free space, which would dilute it).
     let unseen = [1.0, -1.0].map(|sign| {
-        let slab = finger_box(sign, (inner, top), grasp_depth, hand);
-        unseen_fraction(cloud, &frame, &slab, 0.005, config.unseen_margin)
+        let finger = finger_box(sign, (inner, top), grasp_depth, hand);
+        let below_top = LocalBox::new(
+            (finger.lo.x, finger.hi.x),
+            (finger.lo.y, finger.hi.y),
+            (finger.lo.z, top),
+        );
+        unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
     });
     let mut h = GapHypothesis {
         segment,
@@ -546,11 +587,16 @@ fn required_depth(
             .find(|&k| profile[k] >= widest - 0.002)
             .unwrap_or(first);
         // Still widening where the side goes out of view (a cylinder seen
-        // obliquely): the widest part is unseen, so the fingers go as deep
-        // as they can.
+        // obliquely): the widest part is unseen, so the fingers must reach
+        // the support (infinitely deep until the support limits them), or
+        // with no support known, go their full length.
         let unseen = last <= k + 2 && profile[k] - profile[first] > UNSEEN_WIDENING;
         let need = if unseen {
-            hand.finger_length
+            if support.is_some() {
+                f64::INFINITY
+            } else {
+                hand.finger_length
+            }
         } else {
             (k as f64 + 1.0) * bin + config.widest_margin
         };

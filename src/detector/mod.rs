@@ -97,9 +97,10 @@ pub struct Candidate {
     /// stage is switched off (None: nothing).
     #[serde(default)]
     pub gap_finding: Option<String>,
-    /// How deep the fingers must reach (past the widest part), m.
+    /// How deep the fingers must reach (past the widest part), m; None where
+    /// a side widens out of view, so only the support would do.
     #[serde(default)]
-    pub required_depth: f64,
+    pub required_depth: Option<f64>,
     /// f_c; None when a side has no boundary line (it ranks last).
     pub cost: Option<f64>,
     pub features: Option<Features>,
@@ -384,7 +385,7 @@ fn candidate(
         rejected,
         duplicate_of: None,
         gap_finding,
-        required_depth: h.required_depth,
+        required_depth: h.required_depth.is_finite().then_some(h.required_depth),
         cost: None,
         features,
         center: c.into(),

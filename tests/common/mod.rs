@@ -162,6 +162,8 @@ pub struct Stages {
     pub cloud: edgegrasp::detector::cloud::Cloud,
     pub segmentation: edgegrasp::detector::segments::Segmentation,
     pub edges: edgegrasp::detector::edges::Edges,
+    /// The table, as the detector finds it.
+    pub support: Option<edgegrasp::detector::support::Support>,
 }
 
 pub fn stages(frame: &edgegrasp::sensor::Frame) -> Stages {
@@ -170,7 +172,9 @@ pub fn stages(frame: &edgegrasp::sensor::Frame) -> Stages {
     let cloud = cloud::build_cloud(frame, &config);
     let segmentation = segments::grow_segments(&cloud, &config);
     let edges = edges::detect_edges(frame, &cloud, &config);
+    let support = edgegrasp::detector::support::find_support(&cloud, &config);
     Stages {
+        support,
         config,
         hand: edgegrasp::gripper::GripperModel::franka_hand(),
         cloud,
