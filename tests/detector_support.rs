@@ -189,13 +189,11 @@ fn a_finger_in_unseen_space_fails_stage_1() {
     }
 }
 
-/// A bin 40 x 30 cm inside, walls 2 cm thick and 8 cm tall, on the ground,
-/// with a box in it; seen from 0.7 m, a little tilted, as the pile suite's
-/// bin scenes are. The box closes across the tilt, so that neither finger
-/// goes down in its shadow (unseen space, which stage 1 refuses).
-#[test]
-fn no_hypothesis_on_a_bins_walls() {
-    let (hx, hy, t, height) = (0.2, 0.15, 0.01, 0.08);
+/// Walls 2 cm thick and `BIN[2]` tall around `BIN[0]` x `BIN[1]` (inner half-sizes).
+const BIN: [f64; 3] = [0.2, 0.15, 0.08];
+
+fn bin_walls() -> String {
+    let (hx, hy, t, height) = (BIN[0], BIN[1], 0.01, BIN[2]);
     let mut bodies = String::new();
     for (x, y, sx, sy) in [
         (0.0, hy + t, hx + 2.0 * t, t),
@@ -208,6 +206,17 @@ fn no_hypothesis_on_a_bins_walls() {
             z = height / 2.0
         );
     }
+    bodies
+}
+
+/// A bin 40 x 30 cm inside, walls 2 cm thick and 8 cm tall, on the ground,
+/// with a box in it; seen from 0.7 m, a little tilted, as the pile suite's
+/// bin scenes are. The box closes across the tilt, so that neither finger
+/// goes down in its shadow (unseen space, which stage 1 refuses).
+#[test]
+fn no_hypothesis_on_a_bins_walls() {
+    let (hx, hy) = (BIN[0], BIN[1]);
+    let mut bodies = bin_walls();
     bodies += r#"<body pos=".05 .02 .02" euler="0 0 100"><geom type="box" size=".06 .025 .02" rgba=".2 .3 .8 1"/></body>"#;
     let cam = common::camera_looking_down([0.0, 0.0, 0.0], 0.7, 15.0);
     let view = common::render_xml(&common::world(640, 480, &bodies, &cam.xml("cam")), "cam");
@@ -228,4 +237,42 @@ fn no_hypothesis_on_a_bins_walls() {
     let on =
         Detector::new(DetectorConfig::default(), GripperModel::franka_hand()).detect(&view.frame);
     assert!(on.handles().next().is_some(), "no valid handle on the box");
+}
+
+/// A piece broken off a wall's rim is structure too: a post as tall as the
+/// bin, 3 mm inside a wall, has its top on the rim's plane beside the rim,
+/// so it gets no hypotheses; the same post 6 cm from the wall is an object
+/// and gets them.
+#[test]
+fn a_piece_beside_a_bins_rim_is_structure_a_piece_apart_is_not() {
+    let hypotheses_on_post = |gap: f64| {
+        let y = BIN[1] - 0.01 - gap;
+        let post = format!(
+            r#"<body pos="0 {y} {z}"><geom type="box" size=".03 .01 {z}" rgba=".5 .4 .3 1"/></body>"#,
+            z = BIN[2] / 2.0
+        );
+        let cam = common::camera_looking_down([0.0, 0.0, 0.0], 0.7, 0.0);
+        let bodies = bin_walls() + &post;
+        let view = common::render_xml(&common::world(640, 480, &bodies, &cam.xml("cam")), "cam");
+        let pose = view.frame.world_from_camera.unwrap();
+        let mut config = DetectorConfig::default();
+        config.stages.gap = false;
+        let d = Detector::new(config, GripperModel::franka_hand()).detect(&view.frame);
+        d.candidates
+            .iter()
+            .filter(|c| {
+                let p = pose * Point3::from(Vector3::from(c.center));
+                p.x.abs() < 0.03 && (p.y - y).abs() < 0.011 && p.z > BIN[2] - 0.01
+            })
+            .count()
+    };
+    assert_eq!(
+        hypotheses_on_post(0.003),
+        0,
+        "the post beside the rim got hypotheses"
+    );
+    assert!(
+        hypotheses_on_post(0.06) > 0,
+        "the post apart from the wall got none"
+    );
 }

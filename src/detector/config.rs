@@ -81,6 +81,9 @@ pub struct DetectorConfig {
     /// table edge), not an object: it gets no hypotheses; objects to pick
     /// are shorter (m). (default: 0.25)
     pub max_object_length: f64,
+    /// A piece of such structure broken off by noise joins it when coplanar
+    /// and this close to it (m). (default: 0.01)
+    pub structure_join_distance: f64,
 
     // --- stage 1: the gap test (criterion 1)
     /// Hypothesis centres sampled along each segment, across the closing axis. (default: 3)
@@ -196,6 +199,7 @@ impl Default for DetectorConfig {
             support_clearance: 0.003,
             min_object_height: 0.01,
             max_object_length: 0.25,
+            structure_join_distance: 0.01,
             canny_sigma: 1.0,
             canny_low: 40.0,
             canny_high: 100.0,
@@ -251,6 +255,7 @@ impl DetectorConfig {
             ("support_distance", self.support_distance),
             ("max_object_length", self.max_object_length),
             ("depth_step", self.depth_step),
+            ("structure_join_distance", self.structure_join_distance),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

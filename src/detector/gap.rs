@@ -16,7 +16,7 @@ use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_fraction};
 use super::segments::Segment;
-use super::support::{Support, is_structure};
+use super::support::{Support, structure};
 use crate::gripper::GripperModel;
 use nalgebra::Vector3;
 
@@ -139,8 +139,9 @@ pub fn gap_hypotheses(
     config: &DetectorConfig,
 ) -> Vec<GapHypothesis> {
     let mut out = Vec::new();
-    for seg in segments {
-        if support.is_some_and(|s| s.holds(cloud, seg, config)) || is_structure(seg, config) {
+    let fixed = structure(cloud, segments, config);
+    for (seg, &fixed) in segments.iter().zip(&fixed) {
+        if fixed || support.is_some_and(|s| s.holds(cloud, seg, config)) {
             continue;
         }
         let axes = [

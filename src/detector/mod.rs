@@ -22,7 +22,8 @@
 //!   first sought for the fingers' full length l (or down to the support),
 //!   so a grasp goes as deep as the free space allows.
 //! - Fixed structure: a segment longer than `max_object_length` (a bin's
-//!   wall or rim, a table edge) gets no hypotheses.
+//!   wall or rim, a table edge), and any piece noise broke off it (coplanar,
+//!   within `structure_join_distance`), gets no hypotheses.
 //! - The free gap is searched outwards from the segment's edge rather than
 //!   placed at it (the object's own sides and crease band are no obstacle).
 //! - Stage 2's E_s are the object's silhouette points between the free gaps
@@ -41,10 +42,12 @@
 //! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d).
 //! - Unseen space: a finger slab at the grasp more than
 //!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1.
-//!   Not built: the same for the palm and the stage-3 swept volume; bin
-//!   walls as planes (a wall or rim broken by noise into pieces shorter than
-//!   `max_object_length` still gets hypotheses); a support plane or region
-//!   of interest named in camera.json.
+//!   The gap search places a finger beyond an object's shadow where the
+//!   opening allows; a side that widens out of view must be passed down to
+//!   the support. Not built: the same for the palm and the stage-3 swept
+//!   volume; bin walls as planes (a wall broken by noise into pieces none
+//!   of which is longer than `max_object_length` still gets hypotheses); a
+//!   support plane or region of interest named in camera.json.
 //!
 //! One numbering everywhere (code, CSV, reports): stage 1 is the gap test
 //! (the paper's criterion 1), stage 2 the parallel test (criterion 3), stage 3

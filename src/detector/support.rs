@@ -56,12 +56,59 @@ impl Support {
     }
 }
 
-/// Whether a segment is fixed structure rather than an object: longer than
-/// any object the hand is asked to pick (`max_object_length`), as a bin's
-/// wall or rim, a table's edge or a robot's rail are. Off with the support
-/// model (`stages.support`).
-pub fn is_structure(seg: &Segment, config: &DetectorConfig) -> bool {
-    config.stages.support && seg.major_extent.1 - seg.major_extent.0 > config.max_object_length
+/// Which segments are fixed structure rather than objects: those longer
+/// than any object the hand is asked to pick (`max_object_length`), as a
+/// bin's wall or rim, a table's edge or a robot's rail are; and the pieces
+/// sensor noise broke off them: a segment with 80 % of its points on a
+/// structure segment's plane (within `support_distance`) and a boundary
+/// point within `structure_join_distance` of that segment's. Off with the
+/// support model (`stages.support`).
+pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -> Vec<bool> {
+    let long: Vec<bool> = segments
+        .iter()
+        .map(|s| {
+            config.stages.support && s.major_extent.1 - s.major_extent.0 > config.max_object_length
+        })
+        .collect();
+    let point = |i: &u32| cloud.points[*i as usize].cast::<f64>();
+    // Each long segment's boundary, hashed in cells of the join distance: a
+    // point is within it of the boundary only if a neighbouring cell holds one.
+    let cell = config.structure_join_distance.max(1e-4);
+    let key = |p: Vector3<f64>| (p / cell).map(|c| c.floor() as i64);
+    let cells: Vec<Option<std::collections::HashSet<Vector3<i64>>>> = segments
+        .iter()
+        .zip(&long)
+        .map(|(s, &is_long)| is_long.then(|| s.boundary.iter().map(|i| key(point(i))).collect()))
+        .collect();
+    let near = |grid: &std::collections::HashSet<Vector3<i64>>, p: Vector3<f64>| {
+        let k = key(p);
+        (-1..=1).any(|x| {
+            (-1..=1).any(|y| (-1..=1).any(|z| grid.contains(&(k + Vector3::new(x, y, z)))))
+        })
+    };
+    segments
+        .iter()
+        .enumerate()
+        .map(|(k, piece)| {
+            long[k]
+                || segments.iter().zip(&cells).any(|(wall, grid)| {
+                    let Some(grid) = grid else { return false };
+                    if piece.pixels.is_empty() {
+                        return false;
+                    }
+                    let on_plane = piece
+                        .pixels
+                        .iter()
+                        .filter(|i| {
+                            (point(i) - wall.centroid).dot(&wall.normal).abs()
+                                < config.support_distance
+                        })
+                        .count();
+                    on_plane as f64 >= 0.8 * piece.pixels.len() as f64
+                        && piece.boundary.iter().any(|i| near(grid, point(i)))
+                })
+        })
+        .collect()
 }
 
 /// SplitMix64 as a stream: the seeded, portable draws of the RANSAC samples.
