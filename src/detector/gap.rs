@@ -366,23 +366,7 @@ fn examine_gap_at(
         )
     });
     let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
-        // No free gap on a side: say so with a blocked count above the noise allowance.
-        let blocked_points = starts.map(|s| if s.is_none() { usize::MAX } else { 0 });
-        return GapHypothesis {
-            segment,
-            frame,
-            width,
-            segment_width: width,
-            segment_middle: 0.0,
-            top,
-            grasp_depth: 0.0,
-            required_depth: config.min_grasp_depth,
-            palm_points: 0,
-            unseen: [0.0; 2],
-            fits_opening: false,
-            blocked_points,
-            pass_gap: false,
-        };
+        return no_free_gap(segment, frame, width, top, starts, config);
     };
     // Centre the handle between the two gaps; the span between them is what the fingers straddle.
     let frame = HandleFrame {
@@ -416,11 +400,10 @@ fn examine_gap_at(
     // (above it the camera sees the free space, which would dilute it).
     let unseen = [1.0, -1.0].map(|sign| {
         let finger = finger_box(sign, (inner, top), grasp_depth, hand);
-        let below_top = LocalBox::new(
-            (finger.lo.x, finger.hi.x),
-            (finger.lo.y, finger.hi.y),
-            (finger.lo.z, top),
-        );
+        let below_top = LocalBox {
+            hi: Vector3::new(finger.hi.x, finger.hi.y, top),
+            ..finger
+        };
         unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
     });
     let mut h = GapHypothesis {
@@ -443,6 +426,33 @@ fn examine_gap_at(
         .reason(config.gap_noise_points, config.max_unseen_fraction)
         .is_none();
     h
+}
+
+/// The hypothesis where a side has no free gap: said with a blocked count
+/// above the noise allowance on that side.
+fn no_free_gap(
+    segment: u32,
+    frame: HandleFrame,
+    width: f64,
+    top: f64,
+    starts: [Option<f64>; 2],
+    config: &DetectorConfig,
+) -> GapHypothesis {
+    GapHypothesis {
+        segment,
+        frame,
+        width,
+        segment_width: width,
+        segment_middle: 0.0,
+        top,
+        grasp_depth: 0.0,
+        required_depth: config.min_grasp_depth,
+        palm_points: 0,
+        unseen: [0.0; 2],
+        fits_opening: false,
+        blocked_points: starts.map(|s| if s.is_none() { usize::MAX } else { 0 }),
+        pass_gap: false,
+    }
 }
 
 /// The box a finger fills on one side (+1 or -1) of a handle whose free gaps
