@@ -83,3 +83,45 @@ fn an_obstacle_in_the_palms_path_rejects_the_handle() {
         "with the tall box away the handle is valid"
     );
 }
+
+/// A bar standing on its long edge, taller than the fingers are long: the
+/// fingers go in their full length l, so the palm comes down to the bar's
+/// top (a gap margin above it, as stage 1 checks); the noise of that top is
+/// not an obstacle in the palm's path, and the handle is valid.
+#[test]
+fn fingers_in_to_their_full_length_leave_the_palm_clear_of_the_top() {
+    use edgegrasp::sensor::noise::{DepthNoise, NoiseModel, apply};
+    let body =
+        r#"<body pos="0 0 .03"><geom type="box" size=".045 .015 .03" rgba=".8 .7 .5 1"/></body>"#;
+    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
+    let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
+    let hand = edgegrasp::gripper::GripperModel::franka_hand();
+    let model = NoiseModel {
+        depth: DepthNoise::KinectV1,
+        color_sigma: 2.0,
+    };
+    for seed in 1..=3 {
+        let frame = apply(&view.frame, &model, seed);
+        let d = edgegrasp::detector::Detector::new(
+            edgegrasp::detector::DetectorConfig::default(),
+            hand.clone(),
+        )
+        .detect(&frame);
+        let full = d
+            .candidates
+            .iter()
+            .filter(|c| c.pass_parallel && (c.grasp_depth - hand.finger_length).abs() < 1e-3)
+            .collect::<Vec<_>>();
+        assert!(
+            !full.is_empty(),
+            "seed {seed}: no full-length hypothesis across the bar"
+        );
+        for c in full {
+            assert!(
+                c.pass_occlusion,
+                "seed {seed}: hypothesis {}: {:?}",
+                c.id, c.rejected
+            );
+        }
+    }
+}

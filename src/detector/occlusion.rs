@@ -39,7 +39,9 @@ pub fn swept_boxes(
     let bottom = h.top - h.grasp_depth + margin;
     let reach = h.top + config.approach_stroke;
     let (plus, minus) = (contacts[0].max(0.0) + margin, contacts[1].min(0.0) - margin);
-    let palm_bottom = h.top - h.grasp_depth + l;
+    // As in stage 1: a gap margin keeps the palm's face off a top the
+    // fingers reach the full l below.
+    let palm_bottom = h.top - h.grasp_depth + l + margin;
     [
         LocalBox::new((plus, plus + t), (-half_w, half_w), (bottom, reach)),
         LocalBox::new((minus - t, minus), (-half_w, half_w), (bottom, reach)),
