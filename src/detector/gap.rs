@@ -35,7 +35,8 @@ pub struct GapHypothesis {
     /// The top of the handle region along n (m, relative to c).
     pub top: f64,
     /// How far the fingers can reach below the top before meeting a point or
-    /// coming within `support_clearance` of the support (m), at most l.
+    /// coming within `support_clearance` of the support (m), at most l and
+    /// at most the depth of the try that found it (see [`examine_gap`]).
     pub grasp_depth: f64,
     /// How far they must reach: past the object's widest part (+ margin), at
     /// least `min_grasp_depth`; less when the support comes first; infinite
