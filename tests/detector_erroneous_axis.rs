@@ -8,7 +8,7 @@
 
 mod common;
 
-use edgegrasp::detector::{boundary, cost, gap};
+use edgegrasp::detector::cost;
 use nalgebra::{Point3, Vector3};
 
 fn camera_frame(view: &edgegrasp::sim::CameraView, world: Vector3<f64>) -> Vector3<f64> {
@@ -34,24 +34,7 @@ fn axis_across_a_box_corner_is_rejected_by_the_parallel_test() {
     let offset = long_side * 0.03;
     let lines = |deg: f64| {
         let closing = rotate_about(seg.normal, short_side, deg);
-        let h = gap::hypothesis_at(
-            &st.cloud,
-            seg,
-            closing,
-            offset,
-            st.support.as_ref(),
-            &st.hand,
-            &st.config,
-        )
-        .expect("a hypothesis");
-        boundary::boundary_lines(
-            &st.cloud,
-            &st.edges,
-            &h,
-            st.support.as_ref(),
-            &st.hand,
-            &st.config,
-        )
+        st.hypothesis_and_lines(seg, closing, offset).1
     };
     let skew = lines(40.0);
     let angle = skew.angle_deg.expect("both sides have a line");
@@ -79,24 +62,7 @@ fn axis_oblique_to_a_cylinder_ranks_below_the_perpendicular_one() {
     let across = camera_frame(&view, Vector3::y()) - camera_frame(&view, Vector3::zeros());
     let features = |deg: f64| {
         let closing = rotate_about(seg.normal, across, deg);
-        let h = gap::hypothesis_at(
-            &st.cloud,
-            seg,
-            closing,
-            Vector3::zeros(),
-            st.support.as_ref(),
-            &st.hand,
-            &st.config,
-        )
-        .unwrap();
-        let l = boundary::boundary_lines(
-            &st.cloud,
-            &st.edges,
-            &h,
-            st.support.as_ref(),
-            &st.hand,
-            &st.config,
-        );
+        let (h, l) = st.hypothesis_and_lines(seg, closing, Vector3::zeros());
         let (plus, minus) = l.lines().expect("both silhouette lines");
         let (a_b, a_axis) = cost::line_features(
             &plus,

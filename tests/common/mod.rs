@@ -184,6 +184,40 @@ pub fn stages(frame: &edgegrasp::sensor::Frame) -> Stages {
 }
 
 impl Stages {
+    /// The stage-1 hypothesis on `seg` closing along `closing` at `offset`
+    /// from its centroid (with the frame's support), and its boundary lines.
+    pub fn hypothesis_and_lines(
+        &self,
+        seg: &edgegrasp::detector::segments::Segment,
+        closing: Vector3<f64>,
+        offset: Vector3<f64>,
+    ) -> (
+        edgegrasp::detector::gap::GapHypothesis,
+        edgegrasp::detector::boundary::BoundaryLines,
+    ) {
+        use edgegrasp::detector::{boundary, gap};
+        let support = self.support.as_ref();
+        let h = gap::hypothesis_at(
+            &self.cloud,
+            seg,
+            closing,
+            offset,
+            support,
+            &self.hand,
+            &self.config,
+        )
+        .expect("a hypothesis");
+        let lines = boundary::boundary_lines(
+            &self.cloud,
+            &self.edges,
+            &h,
+            support,
+            &self.hand,
+            &self.config,
+        );
+        (h, lines)
+    }
+
     /// The largest segment whose centroid lies within 1 cm of `point_cam`'s depth and 2 cm of it.
     pub fn segment_near(&self, point_cam: Vector3<f64>) -> &edgegrasp::detector::segments::Segment {
         self.segmentation
