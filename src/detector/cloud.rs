@@ -127,6 +127,12 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
             }
             let (u, v) = ((i % w) as f64, (i / w) as f64);
             let p = k.back_project(u, v, z as f64);
+            if config
+                .roi
+                .is_some_and(|roi| !roi.contains([p.x, p.y, z as f64]))
+            {
+                return Vector3::repeat(f32::NAN);
+            }
             Vector3::new(p.x as f32, p.y as f32, z)
         })
         .collect();

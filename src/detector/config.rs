@@ -31,11 +31,31 @@ impl Default for Stages {
     }
 }
 
+/// A region of interest: the box, in the camera frame (m; x right, y down,
+/// z forward), that holds the objects, as the paper's object bounding box.
+/// Points outside it are no input: keep the table top in it, or the
+/// support model has no plane to find.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Roi {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Roi {
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|k| (self.min[k]..=self.max[k]).contains(&p[k]))
+    }
+}
+
 /// All detector thresholds. Lengths in metres, angles in degrees.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
     pub stages: Stages,
+    /// Only points inside this box are seen. (default: none, the whole frame)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub roi: Option<Roi>,
 
     // --- input: cloud, normals, curvature
     /// Half-size of the neighbourhood for normals and curvature, on the surface (m);
@@ -176,6 +196,7 @@ impl Default for DetectorConfig {
     fn default() -> Self {
         DetectorConfig {
             stages: Stages::default(),
+            roi: None,
             normal_radius: 0.01,
             normal_max_radius_px: 8,
             discontinuity_ratio: 0.02,
@@ -242,6 +263,17 @@ impl DetectorConfig {
     }
 
     pub fn validate(&self) -> Result<(), String> {
+        if let Some(roi) = &self.roi {
+            let ok = (0..3).all(|k| {
+                roi.min[k].is_finite() && roi.max[k].is_finite() && roi.min[k] < roi.max[k]
+            });
+            if !ok {
+                return Err(format!(
+                    "roi: min {:?} must be finite and below max {:?} on every axis",
+                    roi.min, roi.max
+                ));
+            }
+        }
         let positive = [
             ("discontinuity_ratio", self.discontinuity_ratio as f64),
             ("smoothness_deg", self.smoothness_deg as f64),

@@ -47,7 +47,9 @@
 //!   the support. Not built: the same for the palm and the stage-3 swept
 //!   volume; bin walls as planes (a wall broken by noise into pieces none
 //!   of which is longer than `max_object_length` still gets hypotheses); a
-//!   support plane or region of interest named in camera.json.
+//!   support plane named in camera.json.
+//! - An optional region of interest (`roi`, a box in the camera frame)
+//!   stands for the paper's object bounding box.
 //!
 //! One numbering everywhere (code, CSV, reports): stage 1 is the gap test
 //! (the paper's criterion 1), stage 2 the parallel test (criterion 3), stage 3
@@ -69,7 +71,7 @@ pub mod overlay;
 pub mod segments;
 pub mod support;
 
-pub use config::{DetectorConfig, Stages};
+pub use config::{DetectorConfig, Roi, Stages};
 pub use cost::Features;
 
 use crate::geometry::line::Line2;
