@@ -276,3 +276,45 @@ fn a_piece_beside_a_bins_rim_is_structure_a_piece_apart_is_not() {
         "the post apart from the wall got none"
     );
 }
+
+/// A support plane camera.json names (a calibrated table) is the support:
+/// given scaled and with its sign flipped, the detector uses it normalised
+/// and facing the camera, and the box on it still gets a valid handle. One
+/// through the camera, or with no normal, is refused naming the key.
+#[test]
+fn a_named_support_plane_is_the_support() {
+    let cam = common::camera_looking_down([0.12, 0.0, TABLE_TOP], 0.5, 20.0);
+    let mut view = common::render_xml(
+        &common::world(640, 480, &table_and_box(), &cam.xml("cam")),
+        "cam",
+    );
+    let pose = view.frame.world_from_camera.unwrap();
+    // The table top in the camera frame: n . p + d = 0, n towards the camera.
+    let n = pose.inverse().rotation * Vector3::z();
+    let on = (pose.inverse() * Point3::new(0.0, 0.0, TABLE_TOP)).coords;
+    let d = -n.dot(&on);
+    let given = [-3.0 * n.x, -3.0 * n.y, -3.0 * n.z, -3.0 * d];
+    view.frame.support_plane = edgegrasp::sensor::read::support_plane(given);
+    let det =
+        Detector::new(DetectorConfig::default(), GripperModel::franka_hand()).detect(&view.frame);
+    let s = det.support.expect("the named support");
+    assert!(
+        (s.normal - n).norm() < 1e-9 && (s.offset - d).abs() < 1e-9,
+        "{s:?}"
+    );
+    assert!(s.inlier_fraction > 0.2, "{s:?}");
+    assert!(det.handles().next().is_some(), "no valid handle on the box");
+
+    let path = std::path::Path::new("camera.json");
+    let json = |plane: &str| {
+        format!(
+            r#"{{"fx": 525, "fy": 525, "cx": 319.5, "cy": 239.5, "width": 640, "height": 480, "support_plane": {plane}}}"#
+        )
+    };
+    for bad in ["[0, 0, 0, 1]", "[0, 0, 1, 0]", "[0, 1]"] {
+        let err = edgegrasp::sensor::read::camera_from_json(path, &json(bad)).unwrap_err();
+        assert!(err.to_string().contains("support_plane"), "{bad}: {err}");
+    }
+    let ok = edgegrasp::sensor::read::camera_from_json(path, &json("[0, 0, -2, 1.2]")).unwrap();
+    assert_eq!(ok.support_plane, Some([0.0, 0.0, -2.0, 1.2]));
+}

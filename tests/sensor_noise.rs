@@ -18,6 +18,7 @@ fn flat(depth: impl Fn(u32, u32) -> f32) -> Frame {
         depth,
         intrinsics: k,
         world_from_camera: None,
+        support_plane: None,
     }
 }
 

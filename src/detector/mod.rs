@@ -46,8 +46,9 @@
 //!   opening allows; a side that widens out of view must be passed down to
 //!   the support. Not built: the same for the palm and the stage-3 swept
 //!   volume; bin walls as planes (a wall broken by noise into pieces none
-//!   of which is longer than `max_object_length` still gets hypotheses); a
-//!   support plane named in camera.json.
+//!   of which is longer than `max_object_length` still gets hypotheses).
+//! - A support plane camera.json names (`support_plane`, a calibrated
+//!   table) replaces the RANSAC plane.
 //! - An optional region of interest (`roi`, a box in the camera frame)
 //!   stands for the paper's object bounding box.
 //!
@@ -232,7 +233,10 @@ impl Detector {
         timings.segments_ms = ms_since(t);
 
         let t = Instant::now();
-        let support = support::find_support(&cloud, cfg);
+        let support = match frame.support_plane {
+            Some(plane) if cfg.stages.support => Some(support::named_support(&cloud, plane, cfg)),
+            _ => support::find_support(&cloud, cfg),
+        };
         let hypotheses =
             gap::gap_hypotheses(&cloud, &segmentation.segments, support.as_ref(), hand, cfg);
         timings.gap_ms = ms_since(t);

@@ -118,6 +118,27 @@ fn splitmix(state: &mut u64) -> u64 {
     out
 }
 
+/// The support camera.json names (a unit normal facing the camera and its
+/// offset), with the share of the cloud's valid points on it.
+pub fn named_support(cloud: &Cloud, plane: [f64; 4], config: &DetectorConfig) -> Support {
+    let normal = Vector3::new(plane[0], plane[1], plane[2]);
+    let valid: Vec<Vector3<f64>> = cloud
+        .points
+        .iter()
+        .filter(|p| p.z.is_finite())
+        .map(|p| p.cast::<f64>())
+        .collect();
+    let on = valid
+        .iter()
+        .filter(|p| (normal.dot(p) + plane[3]).abs() < config.support_distance)
+        .count();
+    Support {
+        normal,
+        offset: plane[3],
+        inlier_fraction: on as f64 / valid.len().max(1) as f64,
+    }
+}
+
 /// The dominant plane of the cloud, or None when no plane holds at least
 /// `support_min_fraction` of the valid points (then no support is assumed).
 pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {

@@ -112,6 +112,11 @@ pub struct CameraFile {
     /// Camera pose in the world, 4x4 row-major, OpenCV camera axes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub world_from_camera: Option<[[f64; 4]; 4]>,
+    /// The plane the objects stand on, when known (a calibrated table):
+    /// (nx, ny, nz, d) of n . p + d = 0 in the camera frame (m). The
+    /// detector then takes it as the support instead of finding one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub support_plane: Option<[f64; 4]>,
 }
 
 impl From<&CameraFile> for Intrinsics {

@@ -19,6 +19,9 @@ pub struct Frame {
     pub intrinsics: Intrinsics,
     /// Where the camera is, when known (simulated frames).
     pub world_from_camera: Option<Isometry3<f64>>,
+    /// The support plane camera.json names, when it does: (n, d) with n a
+    /// unit normal facing the camera, n . p + d = 0 in the camera frame.
+    pub support_plane: Option<[f64; 4]>,
 }
 
 impl Frame {
@@ -56,6 +59,7 @@ impl Frame {
                 .world_from_camera
                 .as_ref()
                 .map(crate::geometry::to_row_major_4x4),
+            support_plane: self.support_plane,
         }
     }
 }

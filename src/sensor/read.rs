@@ -207,6 +207,12 @@ pub fn camera_from_json(path: &Path, text: &str) -> Result<CameraFile> {
                 Error::input(path, "world_from_camera must be a 4x4 array of numbers")
             })?),
         },
+        support_plane: match value.get("support_plane") {
+            None => None,
+            Some(v) => Some(serde_json::from_value(v.clone()).map_err(|_| {
+                Error::input(path, "support_plane must be 4 numbers (nx, ny, nz, d)")
+            })?),
+        },
     };
     validate_camera(&camera).map_err(|m| Error::input(path, m))?;
     Ok(camera)
@@ -234,7 +240,26 @@ fn validate_camera(c: &CameraFile) -> Result<(), String> {
     {
         return Err(format!("depth_scale must be positive, got {s}"));
     }
+    if let Some(p) = c.support_plane
+        && support_plane(p).is_none()
+    {
+        return Err(format!(
+            "support_plane {p:?}: the normal must be finite and non-zero and the plane must not pass through the camera"
+        ));
+    }
     Ok(())
+}
+
+/// A plane (nx, ny, nz, d) with a unit normal facing the camera (d > 0: the
+/// camera at the origin is on its positive side); None for a zero or
+/// non-finite normal or a plane through the camera.
+pub fn support_plane(p: [f64; 4]) -> Option<[f64; 4]> {
+    let n = nalgebra::Vector3::new(p[0], p[1], p[2]).norm();
+    if !(p.iter().all(|v| v.is_finite()) && n > 1e-9 && (p[3] / n).abs() > 1e-6) {
+        return None;
+    }
+    let s = p[3].signum() / n;
+    Some(p.map(|v| v * s))
 }
 
 /// Assembles a frame from separately read parts, checking they agree.
@@ -284,6 +309,7 @@ pub fn assemble_frame(
         depth: depth.pixels,
         intrinsics,
         world_from_camera,
+        support_plane: camera.support_plane.and_then(support_plane),
     })
 }
 
@@ -363,6 +389,7 @@ pub fn read_pcd_bytes(path: &Path, bytes: &[u8], intrinsics: Option<Intrinsics>)
         depth,
         intrinsics: k,
         world_from_camera: None,
+        support_plane: None,
     })
 }
 

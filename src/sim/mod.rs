@@ -51,6 +51,7 @@ pub fn render_camera(
             depth: images.depth,
             intrinsics,
             world_from_camera: Some(world_from_camera),
+            support_plane: None,
         },
         segmentation: images.segmentation,
     })
