@@ -122,20 +122,16 @@ fn splitmix(state: &mut u64) -> u64 {
 /// offset), with the share of the cloud's valid points on it.
 pub fn named_support(cloud: &Cloud, plane: [f64; 4], config: &DetectorConfig) -> Support {
     let normal = Vector3::new(plane[0], plane[1], plane[2]);
-    let valid: Vec<Vector3<f64>> = cloud
-        .points
-        .iter()
-        .filter(|p| p.z.is_finite())
-        .map(|p| p.cast::<f64>())
-        .collect();
-    let on = valid
-        .iter()
-        .filter(|p| (normal.dot(p) + plane[3]).abs() < config.support_distance)
-        .count();
+    let (mut valid, mut on) = (0usize, 0usize);
+    for p in cloud.points.iter().filter(|p| p.z.is_finite()) {
+        valid += 1;
+        on +=
+            usize::from((normal.dot(&p.cast::<f64>()) + plane[3]).abs() < config.support_distance);
+    }
     Support {
         normal,
         offset: plane[3],
-        inlier_fraction: on as f64 / valid.len().max(1) as f64,
+        inlier_fraction: on as f64 / valid.max(1) as f64,
     }
 }
 
