@@ -41,7 +41,6 @@ fn an_eroded_segment_still_gets_its_lines_on_the_true_edges() {
 /// shadow, which stage 1 rightly treats as unseen.)
 #[test]
 fn on_a_noisy_sensor_the_fingers_reach_down_to_the_table() {
-    use edgegrasp::sensor::noise::{DepthNoise, NoiseModel, apply};
     let body = format!(
         r#"<body pos="{} {} {}" euler="0 0 {yaw}"><geom type="box" size="{} {} {}" rgba=".8 .15 .1 1"/></body>"#,
         CENTER[0],
@@ -54,13 +53,9 @@ fn on_a_noisy_sensor_the_fingers_reach_down_to_the_table() {
     );
     let cam = common::camera_looking_down([CENTER[0], CENTER[1], CENTER[2]], 0.6, 25.0);
     let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
-    let model = NoiseModel {
-        depth: DepthNoise::KinectV1,
-        color_sigma: 2.0,
-    };
     let height = 2.0 * HALF[2];
     for seed in 1..=4 {
-        let frame = apply(&view.frame, &model, seed);
+        let frame = common::kinect_noise(&view.frame, seed);
         let detection = edgegrasp::detector::Detector::new(
             edgegrasp::detector::DetectorConfig::default(),
             edgegrasp::gripper::GripperModel::franka_hand(),

@@ -90,18 +90,13 @@ fn an_obstacle_in_the_palms_path_rejects_the_handle() {
 /// not an obstacle in the palm's path, and the handle is valid.
 #[test]
 fn fingers_in_to_their_full_length_leave_the_palm_clear_of_the_top() {
-    use edgegrasp::sensor::noise::{DepthNoise, NoiseModel, apply};
     let body =
         r#"<body pos="0 0 .03"><geom type="box" size=".045 .015 .03" rgba=".8 .7 .5 1"/></body>"#;
     let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
     let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
     let hand = edgegrasp::gripper::GripperModel::franka_hand();
-    let model = NoiseModel {
-        depth: DepthNoise::KinectV1,
-        color_sigma: 2.0,
-    };
     for seed in 1..=3 {
-        let frame = apply(&view.frame, &model, seed);
+        let frame = common::kinect_noise(&view.frame, seed);
         let d = edgegrasp::detector::Detector::new(
             edgegrasp::detector::DetectorConfig::default(),
             hand.clone(),

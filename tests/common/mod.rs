@@ -166,6 +166,16 @@ pub struct Stages {
     pub support: Option<edgegrasp::detector::support::Support>,
 }
 
+/// `frame` as the suites' Kinect v1 sees it (depth noise, colour sigma 2), draw `seed`.
+pub fn kinect_noise(frame: &edgegrasp::sensor::Frame, seed: u64) -> edgegrasp::sensor::Frame {
+    use edgegrasp::sensor::noise::{DepthNoise, NoiseModel, apply};
+    let model = NoiseModel {
+        depth: DepthNoise::KinectV1,
+        color_sigma: 2.0,
+    };
+    apply(frame, &model, seed)
+}
+
 pub fn stages(frame: &edgegrasp::sensor::Frame) -> Stages {
     use edgegrasp::detector::{cloud, edges, segments};
     let config = edgegrasp::detector::DetectorConfig::default();
