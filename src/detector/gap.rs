@@ -249,25 +249,24 @@ fn gap_start(
     // Unseen space is not free: a bin whose column below the top lies more
     // than `max_unseen_fraction` behind observed surfaces is no gap, so the
     // finger is placed beyond the object's shadow where the opening allows.
-    let hidden: Vec<bool> = (0..bins)
-        .map(|k| {
-            let a = edge + k as f64 * bin;
-            let column = if sign > 0.0 {
-                (a, a + bin)
-            } else {
-                (-a - bin, -a)
-            };
-            let b = LocalBox::new(column, (-half_w, half_w), (top - depth, top));
-            unseen_fraction(cloud, frame, &b, 0.005, config.unseen_margin)
-                > config.max_unseen_fraction
-        })
-        .collect();
+    // Computed only for bins a free run reaches (the projection is the cost).
+    let is_hidden = |k: usize| {
+        let a = edge + k as f64 * bin;
+        let column = if sign > 0.0 {
+            (a, a + bin)
+        } else {
+            (-a - bin, -a)
+        };
+        let b = LocalBox::new(column, (-half_w, half_w), (top - depth, top));
+        unseen_fraction(cloud, frame, &b, 0.005, config.unseen_margin) > config.max_unseen_fraction
+    };
+    let mut hidden: Vec<Option<bool>> = vec![None; bins];
     let run = (need / bin).ceil() as usize;
     let max_start = ((reach / bin).floor() as usize).min(bins.saturating_sub(run));
     (0..=max_start)
         .find(|&k| {
             occupied[k..k + run].iter().sum::<usize>() <= config.gap_noise_points
-                && !hidden[k..k + run].iter().any(|&h| h)
+                && (k..k + run).all(|j| !*hidden[j].get_or_insert_with(|| is_hidden(j)))
         })
         .map(|k| edge + k as f64 * bin)
 }

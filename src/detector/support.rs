@@ -91,22 +91,20 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
         .enumerate()
         .map(|(k, piece)| {
             long[k]
-                || segments.iter().zip(&cells).any(|(wall, grid)| {
-                    let Some(grid) = grid else { return false };
-                    if piece.pixels.is_empty() {
-                        return false;
-                    }
-                    let on_plane = piece
-                        .pixels
-                        .iter()
-                        .filter(|i| {
-                            (point(i) - wall.centroid).dot(&wall.normal).abs()
-                                < config.support_distance
-                        })
-                        .count();
-                    on_plane as f64 >= 0.8 * piece.pixels.len() as f64
-                        && piece.boundary.iter().any(|i| near(grid, point(i)))
-                })
+                || !piece.pixels.is_empty()
+                    && segments.iter().zip(&cells).any(|(wall, grid)| {
+                        let Some(grid) = grid else { return false };
+                        let on_plane = piece
+                            .pixels
+                            .iter()
+                            .filter(|i| {
+                                (point(i) - wall.centroid).dot(&wall.normal).abs()
+                                    < config.support_distance
+                            })
+                            .count();
+                        on_plane as f64 >= 0.8 * piece.pixels.len() as f64
+                            && piece.boundary.iter().any(|i| near(grid, point(i)))
+                    })
         })
         .collect()
 }
