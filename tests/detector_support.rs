@@ -137,8 +137,9 @@ fn fingers_reach_below_a_lying_cylinders_axis_or_stage_1_rejects_the_hand() {
 /// behind it, so a hand closing towards the camera would put its far finger
 /// where nothing was observed (with the test switched off,
 /// `max_unseen_fraction = 1`, such a finger is more than a quarter unseen);
-/// stage 1 rejects every such hand, and no hand that passes stage 1 has a
-/// finger more than `max_unseen_fraction` unseen.
+/// stage 1 rejects every such hand but those whose far finger stands beyond
+/// the shadow's bulk (and so beyond the box), and no hand that passes stage 1
+/// has a finger more than `max_unseen_fraction` unseen.
 #[test]
 fn a_finger_in_unseen_space_fails_stage_1() {
     let body =
@@ -157,24 +158,36 @@ fn a_finger_in_unseen_space_fails_stage_1() {
                 let along_y = (pose.rotation * Vector3::from(c.closing)).y.abs() > 0.95;
                 top && along_y
             })
-            .map(|c| (c.gap_finding.clone(), d.hypotheses[c.id].unseen))
+            .map(|c| {
+                // Where the two fingers' inner faces stand, along world y.
+                let y = (pose * Point3::from(Vector3::from(c.center))).y;
+                let span = (y - c.width / 2.0, y + c.width / 2.0);
+                (c.gap_finding.clone(), d.hypotheses[c.id].unseen, span)
+            })
             .collect::<Vec<_>>()
     };
     let seen = along_y(DetectorConfig::default());
     assert!(!seen.is_empty(), "no hypothesis across the box's top");
-    for (why, _) in &seen {
-        let why = why.as_deref().unwrap_or("passed");
-        assert!(
-            why.contains("unseen") || why.contains("out of view"),
-            "{why}"
-        );
+    for (why, _, span) in &seen {
+        match why {
+            // A hand passes only with its far finger beyond the shadow's
+            // bulk, which here lies past the box's true back face (y = 0.02).
+            None => assert!(
+                span.0 <= -0.02 + 1e-3 && span.1 >= 0.02 - 1e-3,
+                "a passing hand's fingers at {span:?} stand inside the box"
+            ),
+            Some(why) => assert!(
+                why.contains("unseen") || why.contains("out of view"),
+                "{why}"
+            ),
+        }
     }
     let blind = along_y(DetectorConfig {
         max_unseen_fraction: 1.0,
         ..Default::default()
     });
     assert!(
-        blind.iter().any(|(_, u)| u.iter().any(|&f| f > 0.25)),
+        blind.iter().any(|(_, u, _)| u.iter().any(|&f| f > 0.25)),
         "{blind:?}"
     );
     let d =

@@ -58,9 +58,9 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
         std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
         path
     };
-    // Success over every hypothesis, as if measured on 1000 of them (a rate
-    // low enough to be raised a full 20 points).
-    assert!(summary["success"]["all"]["rate"].as_f64().unwrap() <= 0.8);
+    // Success over every hypothesis (the rate over the most samples), raised
+    // by up to 20 points as if measured on 1000 of them: it needs room for 10.
+    assert!(summary["success"]["all"]["rate"].as_f64().unwrap() <= 0.9);
     let (code, out, err) = nightly(
         &raised("success", "all", Some(1000)),
         &dir.path().join("drop"),

@@ -3,7 +3,9 @@
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
 use super::config::DetectorConfig;
-use crate::geometry::eigen::{symmetric3_eigenvector, symmetric3_smallest_eigenvalue};
+use crate::geometry::eigen::{
+    symmetric3_eigenvalues, symmetric3_eigenvector, symmetric3_smallest_eigenvalue,
+};
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::{Matrix3, Vector3};
 
@@ -83,14 +85,11 @@ impl Moments {
     }
 }
 
-/// Normal (facing the camera at the origin) and curvature from the moments of a neighbourhood.
-fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>, f32)> {
+/// Scatter matrix of the points the moments sum (m[0] > 0).
+fn covariance(m: &[f64; 10]) -> Matrix3<f64> {
     let n = m[0];
-    if n < 6.0 {
-        return None;
-    }
     let mean = Vector3::new(m[1], m[2], m[3]) / n;
-    let cov = Matrix3::new(
+    Matrix3::new(
         m[4] / n - mean.x * mean.x,
         m[5] / n - mean.x * mean.y,
         m[6] / n - mean.x * mean.z,
@@ -100,7 +99,16 @@ fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>,
         m[6] / n - mean.x * mean.z,
         m[8] / n - mean.y * mean.z,
         m[9] / n - mean.z * mean.z,
-    );
+    )
+}
+
+/// Normal (facing the camera at the origin) and curvature from the moments of a neighbourhood.
+fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>, f32)> {
+    let n = m[0];
+    if n < 6.0 {
+        return None;
+    }
+    let cov = covariance(m);
     let trace = cov.trace();
     if trace <= 0.0 || !trace.is_finite() {
         return None;
@@ -111,6 +119,21 @@ fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>,
         normal = -normal;
     }
     Some((normal.cast::<f32>(), (smallest.max(0.0) / trace) as f32))
+}
+
+/// Standard error (rad) of the normal a plane fit to these moments gives:
+/// sqrt(lambda_min / (N lambda_mid)), the residual against the narrower
+/// in-plane spread; infinite where there are too few points to fit.
+fn normal_error(m: &[f64; 10]) -> f64 {
+    let n = m[0];
+    if n < 6.0 {
+        return f64::INFINITY;
+    }
+    let [_, mid, min] = symmetric3_eigenvalues(&covariance(m));
+    if mid <= 0.0 {
+        return f64::INFINITY;
+    }
+    (min.max(0.0) / (n * mid)).sqrt()
 }
 
 /// Builds the cloud and its normals. Windows wholly on one surface use the
@@ -148,6 +171,7 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
     let radius_at =
         |z: f32| ((config.normal_radius * k.fx / z as f64).round() as usize).clamp(r_min, r_max);
+    let max_edge_error = (config.edge_normal_error_deg as f64).to_radians();
     let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
     let mut curvature = vec![f32::NAN; w * h];
     for v in 0..h {
@@ -164,15 +188,21 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
             let m = if clean {
                 moments.window(u0, v0, u1, v1)
             } else {
-                // Near a discontinuity: a small explicit window, on this surface only.
-                let r = r.min(EDGE_RADIUS_PX);
+                // Near a discontinuity: explicit sums on this surface only, over a
+                // small window, or the full one where its normal is too uncertain.
+                let small = r.min(EDGE_RADIUS_PX);
                 let win = (
-                    u.saturating_sub(r),
-                    v.saturating_sub(r),
-                    (u + r + 1).min(w),
-                    (v + r + 1).min(h),
+                    u.saturating_sub(small),
+                    v.saturating_sub(small),
+                    (u + small + 1).min(w),
+                    (v + small + 1).min(h),
                 );
-                explicit_moments(&points, w, win, p.z, ratio)
+                let m = explicit_moments(&points, w, win, p.z, ratio);
+                if normal_error(&m) > max_edge_error {
+                    explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
+                } else {
+                    m
+                }
             };
             if let Some((n, c)) = normal_from_moments(&m, p) {
                 normals[i] = n;
@@ -213,7 +243,7 @@ fn explicit_moments(
     m
 }
 
-/// Pixel half-size of the explicit neighbourhood used next to a depth discontinuity.
+/// Pixel half-size of the small explicit neighbourhood tried first next to a depth discontinuity.
 const EDGE_RADIUS_PX: usize = 3;
 
 /// Min or max over the (2r+1)^2 window of every pixel, ignoring NaN

@@ -66,11 +66,19 @@ pub struct DetectorConfig {
     /// Neighbours whose depths differ by more than this fraction of the depth are
     /// on another surface: never mixed into a normal, never grown into. (default: 0.02)
     pub discontinuity_ratio: f32,
+    /// Next to a discontinuity the normal comes from a small window (7 x 7 px,
+    /// sharp at creases) unless its standard error, sqrt(lambda_min / (N
+    /// lambda_mid)) for a plane fit, exceeds this angle; then from the full
+    /// one, on the centre's surface only. On a noisy sensor the small window
+    /// leaves the faces of small objects too ragged to grow. (default: 1.0)
+    pub edge_normal_error_deg: f32,
 
     // --- segmentation: region-growing segments (Rabbani 2006, PCL semantics)
     /// A neighbour joins a segment when its normal is within this angle of the seed's. (default: 4.0)
     pub smoothness_deg: f32,
-    /// A member becomes a seed when its curvature (lambda_min / trace) is below this. (default: 0.03)
+    /// A member becomes a seed when its curvature (lambda_min / trace) is below this.
+    /// PCL's default; a flat face a few centimetres across, its window cropped
+    /// by the face's edges, reads 0.03-0.06 through Kinect noise. (default: 0.05)
     pub curvature_threshold: f32,
     /// Segments with fewer points are dropped. (default: 60)
     pub min_segment_points: usize,
@@ -200,8 +208,9 @@ impl Default for DetectorConfig {
             normal_radius: 0.01,
             normal_max_radius_px: 8,
             discontinuity_ratio: 0.02,
+            edge_normal_error_deg: 1.0,
             smoothness_deg: 4.0,
-            curvature_threshold: 0.03,
+            curvature_threshold: 0.05,
             min_segment_points: 60,
             plane_tolerance: 0.003,
             pca_ambiguous_ratio: 0.7,
@@ -277,6 +286,7 @@ impl DetectorConfig {
         let positive = [
             ("discontinuity_ratio", self.discontinuity_ratio as f64),
             ("smoothness_deg", self.smoothness_deg as f64),
+            ("edge_normal_error_deg", self.edge_normal_error_deg as f64),
             ("curvature_threshold", self.curvature_threshold as f64),
             ("canny_sigma", self.canny_sigma as f64),
             ("depth_edge_ratio", self.depth_edge_ratio as f64),
