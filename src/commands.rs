@@ -2,6 +2,7 @@
 //! arguments are parsed. Each prints its own short report to stdout and
 //! returns the library's error, which `main` maps to an exit code.
 
+use crate::baselines::DetectorKind;
 use crate::detector::{Detector, DetectorConfig, output, overlay};
 use crate::error::{Error, Result};
 use crate::eval::{run, rundir::RunDir};
@@ -134,12 +135,12 @@ pub enum FrameSource {
 /// panels into `debug`) for one frame.
 pub fn detect(
     source: &FrameSource,
+    kind: DetectorKind,
     config: Option<&Path>,
     gripper: Option<&Path>,
     out: &Path,
     debug: Option<&Path>,
 ) -> Result<()> {
-    let config = config.map_or_else(|| Ok(DetectorConfig::default()), DetectorConfig::from_file)?;
     let hand = gripper.map_or_else(|| Ok(GripperModel::franka_hand()), GripperModel::from_file)?;
     let frame = match source {
         FrameSource::Pcd { pcd, camera } => {
@@ -153,6 +154,10 @@ pub fn detect(
             depth_scale,
         } => read::read_frame(color, depth, camera, *depth_scale)?,
     };
+    if kind == DetectorKind::PasPlatt {
+        return detect_pas_platt(&frame, config, hand, out);
+    }
+    let config = config.map_or_else(|| Ok(DetectorConfig::default()), DetectorConfig::from_file)?;
     let detector = Detector::new(config, hand);
     let detection = detector.detect(&frame);
     let picture = overlay::overlay(&frame, &detection).png()?;
@@ -196,6 +201,60 @@ pub fn detect(
             c.center[2]
         );
     }
+    print_files(&files);
+    Ok(())
+}
+
+/// `detect --detector pas_platt`: the baseline's handles.json and an overlay
+/// of its top five handles' closing axes.
+fn detect_pas_platt(
+    frame: &crate::sensor::Frame,
+    config: Option<&Path>,
+    hand: GripperModel,
+    out: &Path,
+) -> Result<()> {
+    use crate::baselines::pas_platt::{PasPlatt, PasPlattConfig};
+    let config = config.map_or_else(|| Ok(PasPlattConfig::default()), PasPlattConfig::from_file)?;
+    let detection = PasPlatt::new(config, hand).detect(frame);
+    let mut canvas = overlay::Canvas::from_frame(frame);
+    let k = &detection.cloud.intrinsics;
+    for c in detection
+        .candidates
+        .iter()
+        .filter(|c| c.rank.is_some())
+        .take(5)
+    {
+        let (centre, closing) = (
+            nalgebra::Vector3::from(c.center),
+            nalgebra::Vector3::from(c.closing),
+        );
+        let half = c.width / 2.0 + 0.01;
+        let (a, b) = (
+            k.pixel(&(centre - closing * half)),
+            k.pixel(&(centre + closing * half)),
+        );
+        canvas.line(a, b, [255, 230, 0], 3);
+        canvas.number(
+            b[0] as i64 + 4,
+            b[1] as i64 - 5,
+            c.rank.unwrap_or(0),
+            [255, 230, 0],
+            2,
+        );
+    }
+    let handles = serde_json::to_vec_pretty(&detection.candidates).expect("candidates serialise");
+    let files = write_files_atomically(
+        out,
+        &[("handles.json", handles), ("overlay.png", canvas.png()?)],
+    )?;
+    let stage = |s: u8| detection.candidates.iter().filter(|c| c.stage >= s).count();
+    crate::outln!(
+        "pas_platt: {} hypotheses, {} antipodal, {} handles in {:.1} ms",
+        stage(1),
+        stage(2),
+        stage(3),
+        detection.total_ms
+    );
     print_files(&files);
     Ok(())
 }

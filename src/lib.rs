@@ -25,6 +25,7 @@ macro_rules! out {
     }};
 }
 
+pub mod baselines;
 pub mod commands;
 pub mod detector;
 pub mod error;

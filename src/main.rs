@@ -136,6 +136,9 @@ struct DetectArgs {
     /// Metres per depth-PNG unit (default: camera.json's depth_scale, else 0.001).
     #[arg(long, allow_negative_numbers = true)]
     depth_scale: Option<f64>,
+    /// Which detector: the paper's edge-based handles, or the Pas & Platt baseline.
+    #[arg(long, value_enum, default_value = "edge")]
+    detector: edgegrasp::baselines::DetectorKind,
     /// Detector configuration (TOML; missing fields take their defaults).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -205,6 +208,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             commands::detect(
                 &source,
+                a.detector,
                 a.config.as_deref(),
                 a.gripper.as_deref(),
                 &a.out,
