@@ -216,32 +216,7 @@ fn detect_pas_platt(
     use crate::baselines::pas_platt::{PasPlatt, PasPlattConfig};
     let config = config.map_or_else(|| Ok(PasPlattConfig::default()), PasPlattConfig::from_file)?;
     let detection = PasPlatt::new(config, hand).detect(frame);
-    let mut canvas = overlay::Canvas::from_frame(frame);
-    let k = &detection.cloud.intrinsics;
-    for c in detection
-        .candidates
-        .iter()
-        .filter(|c| c.rank.is_some())
-        .take(5)
-    {
-        let (centre, closing) = (
-            nalgebra::Vector3::from(c.center),
-            nalgebra::Vector3::from(c.closing),
-        );
-        let half = c.width / 2.0 + 0.01;
-        let (a, b) = (
-            k.pixel(&(centre - closing * half)),
-            k.pixel(&(centre + closing * half)),
-        );
-        canvas.line(a, b, [255, 230, 0], 3);
-        canvas.number(
-            b[0] as i64 + 4,
-            b[1] as i64 - 5,
-            c.rank.unwrap_or(0),
-            [255, 230, 0],
-            2,
-        );
-    }
+    let canvas = crate::baselines::pas_platt::overlay(frame, &detection);
     let handles = serde_json::to_vec_pretty(&detection.candidates).expect("candidates serialise");
     let files = write_files_atomically(
         out,
@@ -268,6 +243,7 @@ pub fn max_jobs() -> usize {
 pub fn eval(
     suite_path: &Path,
     out: &Path,
+    kind: DetectorKind,
     config: Option<&Path>,
     jobs: Option<usize>,
 ) -> Result<()> {
@@ -280,9 +256,16 @@ pub fn eval(
         )));
     }
     let suite = Suite::from_file(suite_path)?;
-    let mut eval = run::EvalConfig::default();
-    if let Some(path) = config {
-        eval.detector = DetectorConfig::from_file(path)?;
+    let mut eval = run::EvalConfig {
+        method: kind,
+        ..Default::default()
+    };
+    match (kind, config) {
+        (DetectorKind::Edge, Some(path)) => eval.detector = DetectorConfig::from_file(path)?,
+        (DetectorKind::PasPlatt, Some(path)) => {
+            eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
+        }
+        (_, None) => {}
     }
     let mut dir = RunDir::begin(out)?;
     let pool = rayon::ThreadPoolBuilder::new()

@@ -76,7 +76,10 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Detector configuration (TOML).
+        /// Which detector: the paper's edge-based handles, or the Pas & Platt baseline.
+        #[arg(long, value_enum, default_value = "edge")]
+        detector: edgegrasp::baselines::DetectorKind,
+        /// Configuration of that detector (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Worker threads, 1 to 4 per hardware thread (default: all cores).
@@ -218,9 +221,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval {
             suite,
             out,
+            detector,
             config,
             jobs,
-        } => commands::eval(&suite, &out, config.as_deref(), jobs),
+        } => commands::eval(&suite, &out, detector, config.as_deref(), jobs),
         Command::Ablate { run } => commands::ablate(&run),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
         Command::Nightly {

@@ -21,38 +21,70 @@ pub const PAPER_TABLE_1: [(&str, &str, [u32; 3]); 10] = [
 /// Table 1's total row, and Table 2's clutter figures (first stage, overall).
 pub const PAPER_TOTAL: [u32; 3] = [85, 92, 94];
 pub const PAPER_CLUTTER: [u32; 2] = [82, 93];
+/// The paper's Table 2 for Pas & Platt: hypotheses and overall, single
+/// objects, then clutter.
+pub const PAPER_PAS_PLATT: [u32; 4] = [73, 88, 51, 73];
 
 fn pct(r: Option<&Rate>) -> String {
     r.map_or("-".into(), Rate::to_string)
 }
 
 pub fn report_md(s: &Summary) -> String {
+    use crate::baselines::DetectorKind;
+    let detector = match s.detector {
+        DetectorKind::Edge => "edge (Kundu & Kumar, the paper)",
+        DetectorKind::PasPlatt => "pas_platt (Pas & Platt ISRR 2015, the paper's baseline)",
+    };
     let mut md = format!(
-        "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}.\n\
+        "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}, detector {detector} (config sha256 {}).\n\
          Precision = analytic labels (true shapes); success = MuJoCo trials. Intervals: Wilson 95 %.\n\n",
-        s.suite, s.scenes, s.frames_without_hypotheses, s.candidates, s.version
+        s.suite,
+        s.scenes,
+        s.frames_without_hypotheses,
+        s.candidates,
+        s.version,
+        s.detector_config_sha256.get(..12).unwrap_or("-")
     );
     md.push_str("## Precision by stage (the paper's Table 2)\n\n| stage | this run | paper, single objects | paper, clutter |\n|---|---|---|---|\n");
-    let rows = [
-        (
-            "hypotheses (stage 1: gap)",
-            "stage1",
-            Some(PAPER_TOTAL[0]),
-            Some(PAPER_CLUTTER[0]),
-        ),
-        (
-            "after parallel lines (stage 2)",
-            "stage2",
-            Some(PAPER_TOTAL[1]),
-            None,
-        ),
-        (
-            "overall (stage 3: occlusion)",
-            "stage3",
-            Some(PAPER_TOTAL[2]),
-            Some(PAPER_CLUTTER[1]),
-        ),
-    ];
+    let rows = match s.detector {
+        DetectorKind::Edge => [
+            (
+                "hypotheses (stage 1: gap)",
+                "stage1",
+                Some(PAPER_TOTAL[0]),
+                Some(PAPER_CLUTTER[0]),
+            ),
+            (
+                "after parallel lines (stage 2)",
+                "stage2",
+                Some(PAPER_TOTAL[1]),
+                None,
+            ),
+            (
+                "overall (stage 3: occlusion)",
+                "stage3",
+                Some(PAPER_TOTAL[2]),
+                Some(PAPER_CLUTTER[1]),
+            ),
+        ],
+        // The paper's figures for Pas & Platt: hypotheses, and overall after
+        // their SVM, which is not run here (stage 3 is their handle step).
+        DetectorKind::PasPlatt => [
+            (
+                "hypotheses (stage 1: hand search)",
+                "stage1",
+                Some(PAPER_PAS_PLATT[0]),
+                Some(PAPER_PAS_PLATT[2]),
+            ),
+            ("full antipodal (stage 2)", "stage2", None, None),
+            (
+                "handles (stage 3); paper: overall after their SVM",
+                "stage3",
+                Some(PAPER_PAS_PLATT[1]),
+                Some(PAPER_PAS_PLATT[3]),
+            ),
+        ],
+    };
     for (name, key, single, clutter) in rows {
         let show = |v: Option<u32>| v.map_or("-".into(), |v| format!("{v} %"));
         md.push_str(&format!(

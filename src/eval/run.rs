@@ -7,6 +7,8 @@
 use super::grasp::grasp_from_handle;
 use super::label::label;
 use super::summary::{CandidateRow, Crash, SceneRecord, Summary, summarize};
+use crate::baselines::DetectorKind;
+use crate::baselines::pas_platt::{PasPlatt, PasPlattConfig};
 use crate::detector::{Candidate, Detector, DetectorConfig};
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SceneView, Suite, generate::generate};
@@ -19,7 +21,11 @@ use std::time::Instant;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EvalConfig {
+    /// Which detector runs: the paper's (its `detector` config) or the
+    /// Pas & Platt baseline (its `pas_platt` config). (default: edge)
+    pub method: DetectorKind,
     pub detector: DetectorConfig,
+    pub pas_platt: PasPlattConfig,
     pub trial: TrialConfig,
     /// Friction coefficient of the antipodal test. (default: 0.5)
     pub mu: f64,
@@ -30,7 +36,9 @@ pub struct EvalConfig {
 impl Default for EvalConfig {
     fn default() -> Self {
         EvalConfig {
+            method: DetectorKind::Edge,
             detector: DetectorConfig::default(),
+            pas_platt: PasPlattConfig::default(),
             trial: TrialConfig::default(),
             mu: 0.5,
             max_candidates: 300,
@@ -57,21 +65,32 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     let t = Instant::now();
     let view = scene.render()?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
-    let detector = Detector::new(config.detector.clone(), scene.gripper.clone());
     let t = Instant::now();
-    let detection = detector.detect(&view.noisy);
+    let (all, overlay) = match config.method {
+        DetectorKind::Edge => {
+            let detector = Detector::new(config.detector.clone(), scene.gripper.clone());
+            let d = detector.detect(&view.noisy);
+            let overlay = crate::detector::overlay::overlay(&view.noisy, &d);
+            (d.candidates, overlay)
+        }
+        DetectorKind::PasPlatt => {
+            let detector = PasPlatt::new(config.pas_platt.clone(), scene.gripper.clone());
+            let d = detector.detect(&view.noisy);
+            let overlay = crate::baselines::pas_platt::overlay(&view.noisy, &d);
+            (d.candidates, overlay)
+        }
+    };
     let detect_ms = t.elapsed().as_secs_f64() * 1e3;
     let pictures = if index < PICTURED_SCENES {
         let color = crate::sensor::canvas::Canvas::from_frame(&view.noisy).png()?;
-        let overlay = crate::detector::overlay::overlay(&view.noisy, &detection).png()?;
         vec![
             (format!("scene_{index}_color.png"), color),
-            (format!("scene_{index}_overlay.png"), overlay),
+            (format!("scene_{index}_overlay.png"), overlay.png()?),
         ]
     } else {
         Vec::new()
     };
-    let mut candidates: Vec<&Candidate> = detection.candidates.iter().collect();
+    let mut candidates: Vec<&Candidate> = all.iter().collect();
     candidates.sort_by_key(|c| c.id);
     let capped = candidates.len() > config.max_candidates;
     if capped {
@@ -234,7 +253,14 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
     let csv = csv
         .into_inner()
         .map_err(|e| Error::Output(format!("CSV: {e}")))?;
-    let summary = summarize(suite, &records, crashed);
+    let mut summary = summarize(suite, &records, crashed);
+    summary.detector = config.method;
+    let detector_config = match config.method {
+        DetectorKind::Edge => serde_json::to_vec(&config.detector),
+        DetectorKind::PasPlatt => serde_json::to_vec(&config.pas_platt),
+    }
+    .expect("configurations serialise");
+    summary.detector_config_sha256 = crate::files::sha256_hex(&detector_config);
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     json.push(b'\n');
     let mut files = vec![

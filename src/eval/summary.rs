@@ -125,6 +125,11 @@ pub struct Summary {
     /// sha256 of the suite file's text: the scenes this run saw.
     pub suite_sha256: String,
     pub version: String,
+    /// The detector that ran, and sha256 of its configuration (JSON).
+    #[serde(default)]
+    pub detector: crate::baselines::DetectorKind,
+    #[serde(default)]
+    pub detector_config_sha256: String,
     pub scenes: usize,
     /// Scenes where the detector proposed nothing (failed picks in success@1).
     pub frames_without_hypotheses: usize,
@@ -251,6 +256,8 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
         suite: suite.name.clone(),
         suite_sha256: suite.sha256.clone(),
         version: env!("CARGO_PKG_VERSION").to_string(),
+        detector: Default::default(),
+        detector_config_sha256: String::new(),
         scenes: frames,
         frames_without_hypotheses: frames - acting,
         crashed,
