@@ -313,3 +313,27 @@ pub fn info() -> Result<()> {
     crate::outln!("off-screen GL: {}", mujoco::gl_backend()?);
     Ok(())
 }
+
+/// `compare`: two runs of one suite as the paper's Table 2 (compare.md, compare.json).
+pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
+    use crate::eval::compare::{compare_runs, markdown};
+    use crate::eval::nightly::read_baseline;
+    let (sa, sb) = (
+        read_baseline(&a.join("summary.json"))?,
+        read_baseline(&b.join("summary.json"))?,
+    );
+    let rows = compare_runs(&sa, &sb).map_err(|m| Error::input(b.join("summary.json"), m))?;
+    let md = markdown(&sa, &sb, &rows);
+    let mut json = serde_json::to_vec_pretty(&rows).expect("comparisons serialise");
+    json.push(b'\n');
+    let files = write_files_atomically(
+        out,
+        &[
+            ("compare.md", md.clone().into_bytes()),
+            ("compare.json", json),
+        ],
+    )?;
+    crate::outln!("{md}");
+    print_files(&files);
+    Ok(())
+}

@@ -92,6 +92,16 @@ enum Command {
         #[arg(long)]
         run: PathBuf,
     },
+    /// Two runs of one suite side by side (the paper's Table 2: e.g. edge vs pas_platt):
+    /// compare.md and compare.json.
+    Compare {
+        /// Two eval output folders: A and B.
+        #[arg(long, num_args = 2, required = true)]
+        runs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Cost-weight sweep over the (w1, w2, w3) simplex from a run's candidates.csv.
     Sweep {
         /// An eval output folder.
@@ -226,6 +236,7 @@ fn run(cli: Cli) -> Result<()> {
             jobs,
         } => commands::eval(&suite, &out, detector, config.as_deref(), jobs),
         Command::Ablate { run } => commands::ablate(&run),
+        Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
         Command::Nightly {
             baseline,

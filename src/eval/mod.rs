@@ -4,6 +4,7 @@
 //! (`experiments`: ablation, weight sweep), the nightly gate (`nightly`),
 //! rates with intervals (`metrics`) and run folders (`rundir`).
 
+pub mod compare;
 pub mod experiments;
 pub mod grasp;
 pub mod label;
