@@ -126,6 +126,9 @@ enum Command {
         /// Write this run's summary as the new baseline instead of comparing.
         #[arg(long)]
         write_baseline: bool,
+        /// Which detector the gate runs (the baseline must be of the same one).
+        #[arg(long, value_enum, default_value = "edge")]
+        detector: edgegrasp::baselines::DetectorKind,
     },
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
@@ -243,7 +246,8 @@ fn run(cli: Cli) -> Result<()> {
             out,
             suite,
             write_baseline,
-        } => commands::nightly(&baseline, &suite, &out, write_baseline),
+            detector,
+        } => commands::nightly(&baseline, &suite, &out, write_baseline, detector),
         Command::Info => commands::info(),
     }
 }

@@ -55,6 +55,14 @@ fn both_detectors_see_the_same_frames_and_the_run_says_which_ran() {
             "scene {i}: the detectors saw different frames"
         );
     }
+    let csv = std::fs::read_to_string(dir.path().join("base/candidates.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = header
+        .iter()
+        .position(|&h| h == "detector")
+        .expect("a detector column");
+    assert!(lines.all(|l| l.split(',').nth(at) == Some("pas_platt")));
     let report = std::fs::read_to_string(dir.path().join("base/report.md")).unwrap();
     assert!(report.contains("detector pas_platt"), "{report}");
     assert!(report.contains("hand search"));
@@ -76,4 +84,31 @@ fn both_detectors_see_the_same_frames_and_the_run_says_which_ran() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("pas_platt.toml"));
+}
+
+#[test]
+fn the_nightly_gate_refuses_a_baseline_of_the_other_detector() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .current_dir(root)
+        .args([
+            "nightly",
+            "--detector",
+            "pas_platt",
+            "--out",
+            dir.path().join("run").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("results/baseline.json") && err.contains("detector"),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("run").exists(),
+        "a refused run left a folder"
+    );
 }

@@ -59,6 +59,7 @@ fn two_runs_of_eval_on_smoke_give_identical_candidates() {
         "outcome",
         "success",
         "trial_ms",
+        "detector",
     ] {
         assert!(
             header.iter().any(|h| h == col),

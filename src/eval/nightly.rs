@@ -195,7 +195,13 @@ fn check_writable(dir: &Path) -> Result<()> {
 /// `edgegrasp nightly`: evaluates the suite into `out` and gates it against
 /// the baseline (or, with `write`, records the run as the new baseline).
 /// Exit 1 (a `Regression` error) on a significant drop or a crashed scene.
-pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) -> Result<()> {
+pub fn run_nightly(
+    baseline: &Path,
+    suite_path: &Path,
+    out: &Path,
+    write: bool,
+    detector: crate::baselines::DetectorKind,
+) -> Result<()> {
     let suite = Suite::from_file(suite_path)?;
     // Everything that can refuse the run is checked before the first scene.
     let (baseline_dir, baseline_name) = crate::files::dir_and_name(baseline)?;
@@ -205,10 +211,24 @@ pub fn run_nightly(baseline: &Path, suite_path: &Path, out: &Path, write: bool) 
     } else {
         let base = read_baseline(baseline)?;
         check_baseline(&base, baseline, &suite, suite_path)?;
+        if base.detector != detector {
+            return Err(Error::input(
+                baseline,
+                format!(
+                    "recorded with detector {:?}, but this run is {detector:?}: \
+                     record a baseline for it with --write-baseline",
+                    base.detector
+                ),
+            ));
+        }
         Some(base)
     };
     let mut dir = RunDir::begin(out)?;
-    let evaluation = evaluate(&suite, &EvalConfig::default())?;
+    let config = EvalConfig {
+        method: detector,
+        ..Default::default()
+    };
+    let evaluation = evaluate(&suite, &config)?;
     for (name, bytes) in &evaluation.files {
         dir.write(name, bytes)?;
     }

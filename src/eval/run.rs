@@ -193,6 +193,7 @@ fn execute(
         outcome: trial.outcome,
         success: u8::from(trial.outcome == Outcome::Success),
         trial_ms: (trial.simulated_s * 1e3).round(),
+        detector: config.method,
     })
 }
 

@@ -50,6 +50,9 @@ pub struct CandidateRow {
     /// Simulated duration of the trial (ms): deterministic, unlike wall time
     /// (which summary.json reports).
     pub trial_ms: f64,
+    /// The detector that proposed it (stages mean that detector's stages).
+    #[serde(default)]
+    pub detector: crate::baselines::DetectorKind,
 }
 
 /// Median and 95th percentile (ms).
@@ -312,6 +315,7 @@ mod tests {
             },
             success,
             trial_ms: 0.0,
+            detector: Default::default(),
         }
     }
 
