@@ -155,6 +155,11 @@ pub fn detect(
         } => read::read_frame(color, depth, camera, *depth_scale)?,
     };
     if kind == DetectorKind::PasPlatt {
+        if debug.is_some() {
+            return Err(Error::Usage(
+                "--debug draws the edge detector's Fig. 4 panels; pas_platt has none".into(),
+            ));
+        }
         return detect_pas_platt(&frame, config, hand, out);
     }
     let config = config.map_or_else(|| Ok(DetectorConfig::default()), DetectorConfig::from_file)?;

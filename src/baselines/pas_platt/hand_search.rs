@@ -75,16 +75,6 @@ fn neighbours(
     radius: f64,
     stride: usize,
 ) -> Vec<(Vector3<f64>, Vector3<f64>)> {
-    neighbours_where(cloud, i, radius, stride, |_| true)
-}
-
-fn neighbours_where(
-    cloud: &Cloud,
-    i: usize,
-    radius: f64,
-    stride: usize,
-    keep: impl Fn(&Vector3<f64>) -> bool,
-) -> Vec<(Vector3<f64>, Vector3<f64>)> {
     let p = cloud.points[i].cast::<f64>();
     let (w, h) = (cloud.width as i64, cloud.height as i64);
     let r = ((radius * cloud.intrinsics.fx / p.z).ceil() as i64).clamp(1, 400);
@@ -98,7 +88,7 @@ fn neighbours_where(
                 continue;
             }
             let q = cloud.points[j].cast::<f64>();
-            if (q - p).norm() <= radius && keep(&q) {
+            if (q - p).norm() <= radius {
                 out.push((q, cloud.normals[j].cast::<f64>()));
             }
         }
