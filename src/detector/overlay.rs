@@ -31,18 +31,27 @@ pub fn overlay(frame: &Frame, d: &Detection) -> Canvas {
             canvas.line(minus.start, minus.end, MINUS, 2);
         }
     }
-    for c in d.handles().take(5) {
+    closing_axes(&mut canvas, &d.cloud.intrinsics, d.handles().take(5));
+    canvas
+}
+
+/// Each handle's closing axis across its width (yellow), and its rank.
+pub fn closing_axes<'a>(
+    canvas: &mut Canvas,
+    k: &crate::sensor::Intrinsics,
+    handles: impl Iterator<Item = &'a super::Candidate>,
+) {
+    for c in handles {
         let (center, closing) = (Vector3::from(c.center), Vector3::from(c.closing));
         let half = c.width / 2.0 + 0.01;
         let (a, b) = (
-            project(d, center - closing * half),
-            project(d, center + closing * half),
+            k.pixel(&(center - closing * half)),
+            k.pixel(&(center + closing * half)),
         );
         canvas.line(a, b, AXIS, 3);
         let rank = c.rank.unwrap_or(0);
         canvas.number(b[0] as i64 + 4, b[1] as i64 - 5, rank, AXIS, 2);
     }
-    canvas
 }
 
 /// The paper's Fig. 4 panels: (file name, picture).

@@ -184,20 +184,7 @@ impl PasPlatt {
 /// The colour image with the top five handles' closing axes (yellow) and rank.
 pub fn overlay(frame: &Frame, d: &PasPlattDetection) -> crate::sensor::canvas::Canvas {
     let mut canvas = crate::sensor::canvas::Canvas::from_frame(frame);
-    let k = &d.cloud.intrinsics;
-    for c in d.candidates.iter().filter(|c| c.rank.is_some()).take(5) {
-        let (centre, closing) = (
-            nalgebra::Vector3::from(c.center),
-            nalgebra::Vector3::from(c.closing),
-        );
-        let half = c.width / 2.0 + 0.01;
-        let (a, b) = (
-            k.pixel(&(centre - closing * half)),
-            k.pixel(&(centre + closing * half)),
-        );
-        canvas.line(a, b, [255, 230, 0], 3);
-        let rank = c.rank.unwrap_or(0);
-        canvas.number(b[0] as i64 + 4, b[1] as i64 - 5, rank, [255, 230, 0], 2);
-    }
+    let handles = d.candidates.iter().filter(|c| c.rank.is_some()).take(5);
+    crate::detector::overlay::closing_axes(&mut canvas, &d.cloud.intrinsics, handles);
     canvas
 }
