@@ -63,6 +63,13 @@ fn both_detectors_see_the_same_frames_and_the_run_says_which_ran() {
         .position(|&h| h == "detector")
         .expect("a detector column");
     assert!(lines.all(|l| l.split(',').nth(at) == Some("pas_platt")));
+    // ablate re-ranks by the edge detector's cost: a baseline run is refused.
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(["ablate", "--run", dir.path().join("base").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("candidates.csv"));
     let report = std::fs::read_to_string(dir.path().join("base/report.md")).unwrap();
     assert!(report.contains("detector pas_platt"), "{report}");
     assert!(report.contains("hand search"));

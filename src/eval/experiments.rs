@@ -227,8 +227,23 @@ fn default_ranking() -> RankParams {
 }
 
 /// A complete run's rows and its frame count (summary.json's `scenes`).
+/// Only the edge detector's runs: the re-ranking is by its cost function,
+/// which the Pas & Platt baseline's hypotheses do not have.
 fn read_run(run: &Path) -> Result<(Vec<CandidateRow>, usize)> {
-    let rows = read_candidates(&run.join("candidates.csv"))?;
+    let path = run.join("candidates.csv");
+    let rows = read_candidates(&path)?;
+    if let Some(r) = rows
+        .iter()
+        .find(|r| r.detector != crate::baselines::DetectorKind::Edge)
+    {
+        return Err(Error::input(
+            &path,
+            format!(
+                "rows of detector {:?}: ablate and sweep re-rank by the edge detector's cost, which it has none of",
+                r.detector
+            ),
+        ));
+    }
     let summary = crate::eval::nightly::read_baseline(&run.join("summary.json"))?;
     Ok((rows, summary.scenes))
 }
