@@ -34,13 +34,9 @@ fn paper(kind: DetectorKind, single: bool) -> [u32; 2] {
     }
 }
 
-fn successes(r: &Rate) -> (u64, u64) {
-    ((r.rate * r.n as f64).round() as u64, r.n)
-}
-
 /// Two-sided p that two rates differ.
 pub fn two_sided_p(a: &Rate, b: &Rate) -> f64 {
-    let (one, other) = (successes(a), successes(b));
+    let (one, other) = ((a.successes(), a.n), (b.successes(), b.n));
     (2.0 * drop_p_value(one, other).min(drop_p_value(other, one))).min(1.0)
 }
 

@@ -32,6 +32,11 @@ impl std::fmt::Display for Rate {
 }
 
 impl Rate {
+    /// The count of successes behind the rate (k of n).
+    pub fn successes(&self) -> u64 {
+        (self.rate * self.n as f64).round() as u64
+    }
+
     /// Whether the rate is one a run can produce: finite, within [0, 1] and its interval, n > 0.
     pub fn check(&self) -> Result<(), String> {
         let finite = [self.rate, self.lo, self.hi].iter().all(|v| v.is_finite());

@@ -35,10 +35,6 @@ pub struct MetricComparison {
     pub regressed: bool,
 }
 
-fn successes(r: &Rate) -> u64 {
-    (r.rate * r.n as f64).round() as u64
-}
-
 /// The gated metrics of a summary by name: `precision.stage1`, `success.at1`,
 /// ..., `coverage`.
 pub fn metrics(s: &Summary) -> BTreeMap<String, Rate> {
@@ -129,7 +125,7 @@ pub fn compare(
             .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
         n.check()
             .map_err(|m| Error::Regression(format!("{name} cannot be compared: {m}")))?;
-        let p = drop_p_value((successes(b), b.n), (successes(n), n.n));
+        let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
         if p.is_nan() {
             return Err(Error::Regression(format!(
                 "{name}: the drop test gave no p-value"

@@ -188,11 +188,7 @@ pub fn search_hands(
                 .iter()
                 .map(|(q, _)| q.x)
                 .fold(f64::INFINITY, f64::min);
-            let (lo, hi) = between
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (q, _)| {
-                    (lo.min(q.y), hi.max(q.y))
-                });
+            let (lo, hi) = extent(between.iter().map(|(q, _)| q.y));
             let middle = (placed.left + geom.t + placed.right) / 2.0;
             Some(Grasp {
                 sample: i,
@@ -278,6 +274,13 @@ fn place_hand(
     Some(Placement { bite, left, right })
 }
 
+/// (min, max) of the values; (inf, -inf) when there are none.
+fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    })
+}
+
 /// GPD's antipodal test on the points between the fingers (hand frame:
 /// x approach, y closing, z vertical).
 fn antipodal(points: &[&(Vector3<f64>, Vector3<f64>)], config: &PasPlattConfig) -> Antipodal {
@@ -285,11 +288,7 @@ fn antipodal(points: &[&(Vector3<f64>, Vector3<f64>)], config: &PasPlattConfig) 
         return Antipodal::No;
     }
     let cos_cone = config.friction_deg.to_radians().cos();
-    let (lo, hi) = points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (q, _)| {
-            (lo.min(q.y), hi.max(q.y))
-        });
+    let (lo, hi) = extent(points.iter().map(|(q, _)| q.y));
     let left: Vec<&Vector3<f64>> = points
         .iter()
         .filter(|(q, n)| q.y < lo + config.extremal_thresh && -n.y > cos_cone)
@@ -307,12 +306,7 @@ fn antipodal(points: &[&(Vector3<f64>, Vector3<f64>)], config: &PasPlattConfig) 
         return Antipodal::Half;
     }
     // Where both sides' contacts overlap, along the approach and the vertical.
-    let range = |pts: &[&Vector3<f64>], k: usize| {
-        pts.iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
-                (lo.min(q[k]), hi.max(q[k]))
-            })
-    };
+    let range = |pts: &[&Vector3<f64>], k: usize| extent(pts.iter().map(|q| q[k]));
     let overlap = |k: usize| {
         let (a, b) = (range(&left, k), range(&right, k));
         (a.0.max(b.0), a.1.min(b.1))
