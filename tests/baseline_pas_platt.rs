@@ -1,6 +1,8 @@
 //! The Pas & Platt baseline on rendered frames: its hand search places the
 //! hand only where it meets no point and stays above the table, across what
-//! fits the opening and never along what does not; sampling is seeded.
+//! fits the opening and never along what does not; sampling is seeded; with
+//! two views fused (as Pas & Platt's experiments had) its antipodal test
+//! holds what one view cannot.
 
 mod common;
 
@@ -135,4 +137,84 @@ fn the_same_seed_gives_the_same_hypotheses_another_seed_another_sample() {
     };
     assert!(!samples(&a).is_empty());
     assert_ne!(samples(&a), samples(&c));
+}
+
+/// The box or cylinder seen from two sides, tilted 45 deg from vertical
+/// towards -y and towards +y (Pas & Platt's experiments fused two views):
+/// the first view's frame and the baseline on both.
+fn detect_two_views(body: &str) -> (PasPlattDetection, Isometry3<f64>) {
+    let (s, c) = 45f64.to_radians().sin_cos();
+    let near = common::camera_looking_down([0.0, 0.0, 0.02], 0.6, 45.0);
+    let far = common::TestCamera::new(
+        [0.0, 0.6 * s, 0.02 + 0.6 * c],
+        [-1.0, 0.0, 0.0],
+        [0.0, -c, s],
+        common::KINECT_FOVY_DEG,
+        640,
+        480,
+    );
+    let cameras = format!("{}{}", near.xml("near"), far.xml("far"));
+    let xml = common::world(640, 480, body, &cameras);
+    let (a, b) = (
+        common::render_xml(&xml, "near"),
+        common::render_xml(&xml, "far"),
+    );
+    let d = PasPlatt::new(PasPlattConfig::default(), GripperModel::franka_hand())
+        .detect_views(&a.frame, &[b.frame])
+        .expect("both views have poses");
+    (d, a.frame.world_from_camera.unwrap())
+}
+
+/// Antipodal (stage 2) hands from above, their closing axes in the world.
+fn antipodal_from_above(d: &PasPlattDetection, pose: &Isometry3<f64>) -> Vec<Vector3<f64>> {
+    d.candidates
+        .iter()
+        .filter(|c| c.pass_parallel && (pose.rotation * Vector3::from(c.approach)).z < -0.9)
+        .map(|c| pose.rotation * Vector3::from(c.closing))
+        .collect()
+}
+
+#[test]
+fn two_views_hold_the_box_antipodally_across_its_short_side_one_view_cannot() {
+    let (d, pose) = detect_two_views(BOX);
+    let across = antipodal_from_above(&d, &pose);
+    assert!(
+        across.iter().filter(|a| a.y.abs() > 0.9).count() >= 3,
+        "fewer than 3 antipodal hands across the 4 cm side: {across:?}"
+    );
+    assert!(
+        across.iter().all(|a| a.x.abs() < 0.5),
+        "an antipodal hand along the 10 cm side: {across:?}"
+    );
+    for c in d.candidates.iter().filter(|c| c.pass_parallel) {
+        let tip = Vector3::from(c.center) + Vector3::from(c.approach) * c.grasp_depth;
+        assert!(
+            (pose * Point3::from(tip)).z > -1e-3,
+            "an antipodal hand in the table"
+        );
+    }
+    // From one side the box's far face is never seen: opposite faces cannot
+    // both face one camera, so no grasp is fully antipodal.
+    let (one, _) = detect(BOX, PasPlattConfig::default());
+    assert!(
+        one.candidates
+            .iter()
+            .any(|c| c.rejected.as_deref() == Some("antipodal: half (one side only)"))
+    );
+    assert!(!one.candidates.iter().any(|c| c.pass_parallel));
+}
+
+#[test]
+fn two_views_hold_the_lying_cylinder_antipodally_across_its_axis() {
+    let body = r#"<body pos="0 0 .02" euler="0 90 0"><geom type="cylinder" size=".02 .06" rgba=".2 .5 .8 1"/></body>"#;
+    let (d, pose) = detect_two_views(body);
+    let across = antipodal_from_above(&d, &pose);
+    assert!(
+        !across.is_empty(),
+        "no antipodal hand from above on the cylinder"
+    );
+    assert!(
+        across.iter().all(|a| a.x.abs() < 0.35),
+        "an antipodal hand along the axis: {across:?}"
+    );
 }

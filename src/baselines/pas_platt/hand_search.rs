@@ -7,7 +7,7 @@ use super::quadric::Quadric;
 use crate::detector::cloud::Cloud;
 use crate::detector::support::Support;
 use crate::gripper::GripperModel;
-use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Unit, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
@@ -25,7 +25,7 @@ pub enum Antipodal {
 /// A collision-free hand placement holding points between its fingers.
 #[derive(Clone, Debug)]
 pub struct Grasp {
-    /// The sampled pixel it was found at.
+    /// The sampled point it was found at ([`Sample::id`]).
     pub sample: usize,
     /// Camera-frame unit vectors: the approach, the closing direction and
     /// the hand's vertical axis (approach x closing).
@@ -41,18 +41,63 @@ pub struct Grasp {
     pub antipodal: Antipodal,
 }
 
-/// Pixels sampled uniformly (seeded) from the valid points with a normal,
-/// above the support; without replacement.
+/// One calibrated view the hand search reads: its organized cloud and where
+/// its camera is relative to the first view's, the frame hands are given in.
+/// Pas & Platt's ISRR 2015 experiments fused two such views.
+#[derive(Clone, Copy, Debug)]
+pub struct View<'a> {
+    pub cloud: &'a Cloud,
+    pub first_from_view: Isometry3<f64>,
+}
+
+impl View<'_> {
+    /// Pixel `i`'s point and normal in the first view's frame.
+    fn point(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let q = self.cloud.points[i].cast::<f64>();
+        let n = self.cloud.normals[i].cast::<f64>();
+        (
+            self.first_from_view.transform_point(&q.into()).coords,
+            self.first_from_view.rotation * n,
+        )
+    }
+}
+
+/// A sampled point: the view it was seen in and its pixel there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sample {
+    pub view: usize,
+    pub pixel: usize,
+}
+
+impl Sample {
+    /// One number per sample over all views: the pixel, after every pixel
+    /// of the views before (so in one view, the pixel).
+    pub fn id(&self, views: &[View]) -> usize {
+        views[..self.view]
+            .iter()
+            .map(|v| v.cloud.points.len())
+            .sum::<usize>()
+            + self.pixel
+    }
+}
+
+/// Pixels sampled uniformly (seeded), without replacement, from the valid
+/// points with a normal above the support, over all views together.
 pub fn sample_points(
-    cloud: &Cloud,
+    views: &[View],
     support: Option<&Support>,
     config: &PasPlattConfig,
-) -> Vec<usize> {
-    let mut pool: Vec<usize> = (0..cloud.points.len())
-        .filter(|&i| cloud.has_normal(i))
-        .filter(|&i| {
-            support
-                .is_none_or(|s| s.height(&cloud.points[i].cast::<f64>()) >= config.support_distance)
+) -> Vec<Sample> {
+    let mut pool: Vec<Sample> = views
+        .iter()
+        .enumerate()
+        .flat_map(|(v, view)| {
+            (0..view.cloud.points.len())
+                .filter(|&i| view.cloud.has_normal(i))
+                .filter(move |&i| {
+                    support.is_none_or(|s| s.height(&view.point(i).0) >= config.support_distance)
+                })
+                .map(move |pixel| Sample { view: v, pixel })
         })
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -67,29 +112,42 @@ pub fn sample_points(
     pool
 }
 
-/// Valid points (with normals) within `radius` of pixel `i`'s point, read
-/// every `stride` pixels of the organized grid.
+/// Points with normals (first view's frame) within `radius` of `p`, from
+/// every view: each view's grid is read round `p`'s pixel there, every
+/// `voxel` metres on the surface (every pixel when None).
 fn neighbours(
-    cloud: &Cloud,
-    i: usize,
+    views: &[View],
+    p: Vector3<f64>,
     radius: f64,
-    stride: usize,
+    voxel: Option<f64>,
 ) -> Vec<(Vector3<f64>, Vector3<f64>)> {
-    let p = cloud.points[i].cast::<f64>();
-    let (w, h) = (cloud.width as i64, cloud.height as i64);
-    let r = ((radius * cloud.intrinsics.fx / p.z).ceil() as i64).clamp(1, 400);
-    let (u0, v0) = ((i % cloud.width) as i64, (i / cloud.width) as i64);
-    let step = stride.max(1);
     let mut out = Vec::new();
-    for v in ((v0 - r).max(0)..=(v0 + r).min(h - 1)).step_by(step) {
-        for u in ((u0 - r).max(0)..=(u0 + r).min(w - 1)).step_by(step) {
-            let j = (v * w + u) as usize;
-            if !cloud.has_normal(j) {
-                continue;
-            }
-            let q = cloud.points[j].cast::<f64>();
-            if (q - p).norm() <= radius {
-                out.push((q, cloud.normals[j].cast::<f64>()));
+    for view in views {
+        let cloud = view.cloud;
+        let q = view
+            .first_from_view
+            .inverse_transform_point(&p.into())
+            .coords;
+        if q.z <= 0.0 {
+            continue;
+        }
+        let (w, h) = (cloud.width as i64, cloud.height as i64);
+        let r = ((radius * cloud.intrinsics.fx / q.z).ceil() as i64).clamp(1, 400);
+        let [u, v] = cloud.intrinsics.pixel(&q);
+        let (u0, v0) = (u.round() as i64, v.round() as i64);
+        let step = voxel.map_or(1, |s| {
+            (s * cloud.intrinsics.fx / q.z).round().max(1.0) as usize
+        });
+        for v in ((v0 - r).max(0)..=(v0 + r).min(h - 1)).step_by(step) {
+            for u in ((u0 - r).max(0)..=(u0 + r).min(w - 1)).step_by(step) {
+                let j = (v * w + u) as usize;
+                if !cloud.has_normal(j) {
+                    continue;
+                }
+                let (point, normal) = view.point(j);
+                if (point - p).norm() <= radius {
+                    out.push((point, normal));
+                }
             }
         }
     }
@@ -108,16 +166,16 @@ struct HandGeometry {
     height: f64,
 }
 
-/// Every hand found at sample `i`: one per orientation at most.
+/// Every hand found at `sample`: one per orientation at most.
 pub fn search_hands(
-    cloud: &Cloud,
-    i: usize,
+    views: &[View],
+    sample: Sample,
     support: Option<&Support>,
     hand: &GripperModel,
     config: &PasPlattConfig,
 ) -> Vec<Grasp> {
-    let p = cloud.points[i].cast::<f64>();
-    let local: Vec<Vector3<f64>> = neighbours(cloud, i, config.nn_radius, 1)
+    let p = views[sample.view].point(sample.pixel).0;
+    let local: Vec<Vector3<f64>> = neighbours(views, p, config.nn_radius, None)
         .into_iter()
         .map(|(q, _)| q)
         .collect();
@@ -131,11 +189,8 @@ pub fn search_hands(
         height: hand.finger_width,
     };
     let reach = (geom.outer - geom.t).max(geom.depth).max(geom.height / 2.0);
-    let stride = (config.voxel_size * cloud.intrinsics.fx / p.z)
-        .round()
-        .max(1.0) as usize;
     // Every point blocks the hand; only points off the support can be held.
-    let around = neighbours(cloud, i, reach, stride);
+    let around = neighbours(views, p, reach, Some(config.voxel_size));
     let off_support =
         |q: &Vector3<f64>| support.is_none_or(|s| s.height(q) >= config.support_distance);
     let axis = Unit::new_normalize(frame.curvature_axis);
@@ -191,7 +246,7 @@ pub fn search_hands(
             let (lo, hi) = extent(between.iter().map(|(q, _)| q.y));
             let middle = (placed.left + geom.t + placed.right) / 2.0;
             Some(Grasp {
-                sample: i,
+                sample: sample.id(views),
                 approach,
                 closing,
                 axis: vertical,

@@ -19,6 +19,13 @@
 //!    with them (axes within 12 deg, positions within 5 cm, offsets across the
 //!    axis within 5 mm: GPD's clustering), ranked by how many.
 //!
+//! Views: `eval` gives the baseline the one frame the edge detector sees.
+//! There its full antipodal test passes almost nothing: two opposite faces
+//! of a convex object cannot both face one camera, and where a curved
+//! surface turns away the normals seen stop short of the friction cone.
+//! Pas & Platt's experiments fused two views; [`PasPlatt::detect_views`]
+//! does so for calibrated frames (hands in the first view's frame).
+//!
 //! Departures: GPD voxelises the cloud at 3 mm; here the organized cloud is
 //! read every `voxel_size` on the grid. The SVM / CNN classifier that follows
 //! these stages in GPD is not part of the comparison (the paper compares the
@@ -33,6 +40,7 @@ use crate::detector::support::{Support, find_support, named_support};
 use crate::detector::{Candidate, DetectorConfig};
 use crate::gripper::GripperModel;
 use crate::sensor::Frame;
+use hand_search::View;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -156,28 +164,56 @@ impl PasPlatt {
     }
 
     pub fn detect(&self, frame: &Frame) -> PasPlattDetection {
+        self.detect_views(frame, &[])
+            .expect("one view needs no camera pose")
+    }
+
+    /// The baseline on `first` fused with more views of the same scene (as
+    /// Pas & Platt's experiments fused two): hands in `first`'s camera frame,
+    /// the support found in `first`. Every frame needs its camera pose
+    /// (`world_from_camera`) once there is more than one.
+    pub fn detect_views(&self, first: &Frame, more: &[Frame]) -> Result<PasPlattDetection, String> {
         let start = Instant::now();
-        // The cloud and support as the edge detector builds them.
+        // The clouds and support as the edge detector builds them.
         let shared = DetectorConfig::default();
-        let cloud = build_cloud(frame, &shared);
-        let support = match frame.support_plane {
+        let pose = |f: &Frame, k: usize| {
+            f.world_from_camera
+                .ok_or_else(|| format!("view {k} has no camera pose to fuse it by"))
+        };
+        let first_from_world = match more.is_empty() {
+            true => nalgebra::Isometry3::identity(),
+            false => pose(first, 0)?.inverse(),
+        };
+        let cloud = build_cloud(first, &shared);
+        let others: Vec<Cloud> = more.iter().map(|f| build_cloud(f, &shared)).collect();
+        let mut views = vec![View {
+            cloud: &cloud,
+            first_from_view: nalgebra::Isometry3::identity(),
+        }];
+        for (k, (f, c)) in more.iter().zip(&others).enumerate() {
+            views.push(View {
+                cloud: c,
+                first_from_view: first_from_world * pose(f, k + 1)?,
+            });
+        }
+        let support = match first.support_plane {
             Some(plane) => Some(named_support(&cloud, plane, &shared)),
             None => find_support(&cloud, &shared),
         };
-        let samples = hand_search::sample_points(&cloud, support.as_ref(), &self.config);
+        let samples = hand_search::sample_points(&views, support.as_ref(), &self.config);
         let grasps: Vec<hand_search::Grasp> = samples
             .iter()
-            .flat_map(|&i| {
-                hand_search::search_hands(&cloud, i, support.as_ref(), &self.hand, &self.config)
+            .flat_map(|&s| {
+                hand_search::search_hands(&views, s, support.as_ref(), &self.hand, &self.config)
             })
             .collect();
         let candidates = handles::rank(&cloud, grasps, &self.hand, &self.config);
-        PasPlattDetection {
+        Ok(PasPlattDetection {
             candidates,
             cloud,
             support,
             total_ms: start.elapsed().as_secs_f64() * 1e3,
-        }
+        })
     }
 }
 
