@@ -319,7 +319,7 @@ pub fn info() -> Result<()> {
     Ok(())
 }
 
-/// `compare`: two runs of one suite as the paper's Table 2 (compare.md, compare.json).
+/// `compare`: two runs of one suite as the paper's Table 2 (compare.md, compare.json, compare.png).
 pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
     use crate::eval::compare::{compare_runs, markdown};
     use crate::eval::nightly::read_baseline;
@@ -336,6 +336,14 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
         &[
             ("compare.md", md.clone().into_bytes()),
             ("compare.json", json),
+            (
+                "compare.png",
+                crate::eval::plots::compare_plot(
+                    &rows,
+                    crate::eval::compare::name(sa.detector),
+                    crate::eval::compare::name(sb.detector),
+                )?,
+            ),
         ],
     )?;
     crate::outln!("{md}");

@@ -63,11 +63,37 @@ fn both_detectors_see_the_same_frames_and_the_run_says_which_ran() {
         .position(|&h| h == "detector")
         .expect("a detector column");
     assert!(lines.all(|l| l.split(',').nth(at) == Some("pas_platt")));
-    // ablate re-ranks by the edge detector's cost: a baseline run is refused.
-    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(["ablate", "--run", dir.path().join("base").to_str().unwrap()])
-        .output()
-        .unwrap();
+    // ablate takes the baseline's own stages; its first row, all hypotheses,
+    // is the run's hypothesis precision. sweep (the edge cost's weights) is refused.
+    let run = |cmd: &str| {
+        Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+            .args([cmd, "--run", dir.path().join("base").to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    assert_eq!(run("ablate").status.code(), Some(0));
+    let ablation = std::fs::read_to_string(dir.path().join("base/ablation.csv")).unwrap();
+    let stages: Vec<&str> = ablation
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(
+        stages,
+        [
+            "hypotheses",
+            "hypotheses+antipodal",
+            "hypotheses+antipodal+handles"
+        ]
+    );
+    let first: Vec<&str> = ablation.lines().nth(1).unwrap().split(',').collect();
+    let stage1 = &base["precision"]["stage1"];
+    assert_eq!(
+        first[4].parse::<u64>().unwrap(),
+        stage1["n"].as_u64().unwrap()
+    );
+    assert!((first[1].parse::<f64>().unwrap() - stage1["rate"].as_f64().unwrap()).abs() < 1e-6);
+    let o = run("sweep");
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("candidates.csv"));
     let report = std::fs::read_to_string(dir.path().join("base/report.md")).unwrap();

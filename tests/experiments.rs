@@ -70,6 +70,51 @@ fn ablation_matches_the_hand_computation() {
     assert!(with_empty_frame.iter().all(|r| r.success_at1.n == 3));
 }
 
+// The Pas & Platt baseline's rows. Frame 0: c0 a hypothesis only, c1
+// antipodal, c2 and c3 handles ranked 2 and 1. Frame 1: two hypotheses.
+const PAS_PLATT_CSV: &str = "scene,object,candidate,stage,pass_parallel,pass_occlusion,rank,duplicate_of,segment,centre_offset,cost,a_b,a_axis,center_x,center_y,c_z,closing_x,closing_y,closing_z,width,grasp_depth,approach_down,label,label_reason,outcome,success,trial_ms,detector
+0,box,3,3,1,1,1,,40,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,0,collision,slipped,0,2000,pas_platt
+0,box,2,3,1,1,2,,30,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,1,,success,1,2000,pas_platt
+0,box,0,1,0,0,,,10,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,1,,slipped,0,2000,pas_platt
+0,box,1,2,1,0,,,20,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,0,collision,success,1,2000,pas_platt
+1,cup,1,1,0,0,,,60,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,1,,slipped,0,2000,pas_platt
+1,cup,0,1,0,0,,,50,0.0,,,,0.0,0.0,0.5,1,0,0,0.05,0.02,1.0,0,collision,success,1,2000,pas_platt
+";
+
+#[test]
+fn the_baselines_ablation_executes_the_first_sample_or_the_top_handle() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("candidates.csv");
+    std::fs::write(&path, PAS_PLATT_CSV).unwrap();
+    let rows = experiments::read_candidates(&path).unwrap();
+    // Three frames, the third with no row.
+    let table = experiments::ablate(&rows, 3, &params());
+    let got: Vec<(&str, u64, u64, u64)> = table
+        .iter()
+        .map(|r| {
+            (
+                r.stages.as_str(),
+                r.precision.successes(),
+                r.precision.n,
+                r.success_at1.successes(),
+            )
+        })
+        .collect();
+    // hypotheses: labels true c0, c2 (f0), c1 (f1): 3 of 6; first ids f0 c0
+    // (slipped), f1 c0 (lifted): 1 of 3 frames. + antipodal: c1, c2, c3, one
+    // true; f0's first is c1 (lifted), f1 none: 1 of 3. + handles: c2, c3, one
+    // true; rank 1 is c3 (slipped): 0 of 3.
+    assert_eq!(
+        got,
+        vec![
+            ("hypotheses", 3, 6, 1),
+            ("hypotheses+antipodal", 1, 3, 1),
+            ("hypotheses+antipodal+handles", 1, 2, 0)
+        ]
+    );
+    assert!(table.iter().all(|r| r.success_at1.n == 3));
+}
+
 #[test]
 fn near_duplicates_get_no_rank_in_the_experiments_either() {
     // Frame 0's c1 moved next to c0 (same segment, 5 mm away at the same

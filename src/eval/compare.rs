@@ -98,7 +98,8 @@ pub fn compare_runs(a: &Summary, b: &Summary) -> Result<Vec<ComparedMetric>, Str
         .collect())
 }
 
-fn name(kind: DetectorKind) -> &'static str {
+/// The detector's name as `--detector` spells it.
+pub fn name(kind: DetectorKind) -> &'static str {
     match kind {
         DetectorKind::Edge => "edge",
         DetectorKind::PasPlatt => "pas_platt",

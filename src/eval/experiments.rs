@@ -4,6 +4,7 @@
 
 use super::metrics::{Rate, wilson};
 use super::summary::CandidateRow;
+use crate::baselines::DetectorKind;
 use crate::detector::cost::RankParams;
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -47,11 +48,10 @@ fn frames(rows: &[CandidateRow]) -> BTreeMap<usize, Vec<&CandidateRow>> {
 /// success@k pooled over frames: the top k survivors of each frame; with
 /// k = 1 every one of the run's `frames` counts, and a frame without a
 /// survivor (or without any row) is a failure (the robot has nothing to execute).
-fn success_at(
-    rows: &[CandidateRow],
+fn success_at<'a>(
+    rows: &'a [CandidateRow],
     frame_count: usize,
-    keep: impl Fn(&CandidateRow) -> bool + Copy,
-    params: &RankParams,
+    rank: impl Fn(&[&'a CandidateRow]) -> Vec<&'a CandidateRow>,
     k: usize,
 ) -> Rate {
     let (mut hits, mut tries) = (0u64, 0u64);
@@ -60,7 +60,7 @@ fn success_at(
         tries += frame_count.saturating_sub(frames.len()) as u64;
     }
     for frame in frames.values() {
-        let ranked = rank_frame(frame, keep, params);
+        let ranked = rank(frame);
         if k == 1 {
             tries += 1;
             hits += ranked.first().map_or(0, |r| r.success as u64);
@@ -85,8 +85,36 @@ pub struct AblationRow {
     pub success_at1: Rate,
 }
 
-/// Precision and success@1 for gap only, gap + parallel, gap + occlusion and all three.
+/// The stage ablation of a run's rows, by the detector that proposed them.
 pub fn ablate(rows: &[CandidateRow], frame_count: usize, params: &RankParams) -> Vec<AblationRow> {
+    match rows.first().map(|r| r.detector) {
+        Some(DetectorKind::PasPlatt) => ablate_pas_platt(rows, frame_count),
+        _ => ablate_edge(rows, frame_count, params),
+    }
+}
+
+/// The rows `keep` keeps, with success@1 when each frame's first by `rank` is executed.
+fn ablation_row<'a>(
+    name: &str,
+    rows: &'a [CandidateRow],
+    frame_count: usize,
+    keep: Keep,
+    rank: impl Fn(&[&'a CandidateRow]) -> Vec<&'a CandidateRow>,
+) -> AblationRow {
+    let kept: Vec<&CandidateRow> = rows.iter().filter(|r| keep(r)).collect();
+    AblationRow {
+        stages: name.to_string(),
+        precision: wilson(
+            kept.iter().filter(|r| r.label == 1).count() as u64,
+            kept.len() as u64,
+        ),
+        success_at1: success_at(rows, frame_count, rank, 1),
+    }
+}
+
+/// The edge detector: precision and success@1 for gap only, gap + parallel,
+/// gap + occlusion and all three, each ranked by the cost function.
+fn ablate_edge(rows: &[CandidateRow], frame_count: usize, params: &RankParams) -> Vec<AblationRow> {
     let combos: [(&str, Keep); 4] = [
         ("gap", |_| true),
         ("gap+parallel", |r| r.pass_parallel == 1),
@@ -98,17 +126,51 @@ pub fn ablate(rows: &[CandidateRow], frame_count: usize, params: &RankParams) ->
     combos
         .iter()
         .map(|&(name, keep)| {
-            let kept: Vec<&CandidateRow> = rows.iter().filter(|r| keep(r)).collect();
-            AblationRow {
-                stages: name.to_string(),
-                precision: wilson(
-                    kept.iter().filter(|r| r.label == 1).count() as u64,
-                    kept.len() as u64,
-                ),
-                success_at1: success_at(rows, frame_count, keep, params, 1),
-            }
+            ablation_row(name, rows, frame_count, keep, |f| {
+                rank_frame(f, keep, params)
+            })
         })
         .collect()
+}
+
+/// The Pas & Platt baseline: hypotheses, + antipodal, + handles. Its handle
+/// step clusters antipodal grasps, so it has no meaning without them. With
+/// the handle step off nothing orders the survivors: the first in sample
+/// order (candidate id; the samples are drawn at random) is executed, as a
+/// hypothesis drawn at random would be; the handles go by their recorded rank.
+fn ablate_pas_platt(rows: &[CandidateRow], frame_count: usize) -> Vec<AblationRow> {
+    let antipodal: Keep = |r| r.pass_parallel == 1;
+    let handle: Keep = |r| r.rank.is_some();
+    vec![
+        ablation_row(
+            "hypotheses",
+            rows,
+            frame_count,
+            |_| true,
+            |f| kept_by(f, |_| true, |r| r.candidate),
+        ),
+        ablation_row("hypotheses+antipodal", rows, frame_count, antipodal, |f| {
+            kept_by(f, antipodal, |r| r.candidate)
+        }),
+        ablation_row(
+            "hypotheses+antipodal+handles",
+            rows,
+            frame_count,
+            handle,
+            |f| kept_by(f, handle, |r| r.rank),
+        ),
+    ]
+}
+
+/// The rows of a frame `keep` keeps, ordered by `key`.
+fn kept_by<'a, K: Ord>(
+    frame: &[&'a CandidateRow],
+    keep: Keep,
+    key: fn(&CandidateRow) -> K,
+) -> Vec<&'a CandidateRow> {
+    let mut kept: Vec<&CandidateRow> = frame.iter().copied().filter(|r| keep(r)).collect();
+    kept.sort_by_key(|r| key(r));
+    kept
 }
 
 /// One point of the weight simplex.
@@ -140,8 +202,8 @@ pub fn sweep(
                 w1: w[0],
                 w2: w[1],
                 w3: w[2],
-                at1: success_at(rows, frame_count, valid, &p, 1),
-                at5: success_at(rows, frame_count, valid, &p, 5),
+                at1: success_at(rows, frame_count, |f| rank_frame(f, valid, &p), 1),
+                at5: success_at(rows, frame_count, |f| rank_frame(f, valid, &p), 5),
             });
         }
     }
@@ -226,21 +288,19 @@ fn default_ranking() -> RankParams {
     RankParams::from_config(&crate::detector::DetectorConfig::default())
 }
 
-/// A complete run's rows and its frame count (summary.json's `scenes`).
-/// Only the edge detector's runs: the re-ranking is by its cost function,
-/// which the Pas & Platt baseline's hypotheses do not have.
+/// A complete run's rows (all of one detector) and its frame count
+/// (summary.json's `scenes`).
 fn read_run(run: &Path) -> Result<(Vec<CandidateRow>, usize)> {
     let path = run.join("candidates.csv");
     let rows = read_candidates(&path)?;
-    if let Some(r) = rows
-        .iter()
-        .find(|r| r.detector != crate::baselines::DetectorKind::Edge)
+    if let Some(first) = rows.first()
+        && let Some(r) = rows.iter().find(|r| r.detector != first.detector)
     {
         return Err(Error::input(
             &path,
             format!(
-                "rows of detector {:?}: ablate and sweep re-rank by the edge detector's cost, which it has none of",
-                r.detector
+                "row of scene {} candidate {} is of detector {:?}, the first of {:?}: one run is one detector",
+                r.scene, r.candidate, r.detector, first.detector
             ),
         ));
     }
@@ -324,6 +384,12 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     }
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
     let (rows, frames) = read_run(run)?;
+    if rows.iter().any(|r| r.detector != DetectorKind::Edge) {
+        return Err(Error::input(
+            &run.join("candidates.csv"),
+            "a run of the pas_platt baseline: sweep varies the edge detector's cost weights, and the baseline ranks its handles by their inliers, with no weights",
+        ));
+    }
     let params = default_ranking();
     let points = sweep(&rows, frames, steps, &params);
     let csv = csv_bytes(

@@ -1,10 +1,12 @@
 //! `plots/`: precision and success after each stage with their intervals, and
 //! the trial outcomes of each stage's survivors as stacked bars.
 
-use super::metrics::wilson;
+use super::compare::ComparedMetric;
+use super::metrics::{Rate, wilson};
 use super::summary::CandidateRow;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::sync::Once;
 
 const W: u32 = 800;
@@ -74,23 +76,7 @@ pub fn stages_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
                 ),
             ];
             for (rate, colour, dx) in bars {
-                let x = k as f64 + 0.5 + dx;
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(x - 0.17, 0.0), (x + 0.17, 100.0 * rate.rate)],
-                        colour.mix(0.6).filled(),
-                    )))
-                    .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(ErrorBar::new_vertical(
-                        x,
-                        100.0 * rate.lo,
-                        100.0 * rate.rate,
-                        100.0 * rate.hi,
-                        BLACK.stroke_width(2),
-                        12,
-                    )))
-                    .map_err(err)?;
+                bar(&mut chart, k as f64 + 0.5 + dx, &rate, colour)?;
             }
             chart
                 .draw_series(std::iter::once(Text::new(
@@ -116,6 +102,105 @@ pub fn stages_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
                 Text::new("success (physics trial)", (2.33, 92.0), ("sans-serif", 15)),
             ])
             .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    png(&buf)
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Sans-serif of `size` px, centred on its position, top down.
+fn centred(size: u32) -> TextStyle<'static> {
+    ("sans-serif", size)
+        .into_text_style(&(W, H))
+        .pos(Pos::new(HPos::Center, VPos::Top))
+}
+
+/// A bar of a rate (%) at x, 0.34 wide, with its interval.
+fn bar(chart: &mut Chart, x: f64, rate: &Rate, colour: RGBColor) -> Result<()> {
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(x - 0.17, 0.0), (x + 0.17, 100.0 * rate.rate)],
+            colour.mix(0.6).filled(),
+        )))
+        .map_err(err)?;
+    chart
+        .draw_series(std::iter::once(ErrorBar::new_vertical(
+            x,
+            100.0 * rate.lo,
+            100.0 * rate.rate,
+            100.0 * rate.hi,
+            BLACK.stroke_width(2),
+            12,
+        )))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// `compare.png`: each compared metric for run A (blue) and B (red) with its
+/// interval, and the paper's figure for each as a black tick where it gives one.
+pub fn compare_plot(rows: &[ComparedMetric], a: &str, b: &str) -> Result<Vec<u8>> {
+    font();
+    let mut buf = vec![0u8; (3 * W * H) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let groups = rows.len().max(1) as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("A = {a} (blue), B = {b} (red); Wilson 95 %; ticks: the paper"),
+                ("sans-serif", 20),
+            )
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0f64..groups, 0.0f64..105.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("%")
+            .draw()
+            .map_err(err)?;
+        for (k, r) in rows.iter().enumerate() {
+            for (rate, paper, colour, dx) in [
+                (&r.a, r.paper_a, BLUE, -0.2),
+                (&r.b, r.paper_b, RED, 0.2),
+            ] {
+                let x = k as f64 + 0.5 + dx;
+                // A rate of nothing measured is no bar, only its n.
+                if rate.n > 0 {
+                    bar(&mut chart, x, rate, colour)?;
+                }
+                if let Some(p) = paper {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(x - 0.19, p as f64), (x + 0.19, p as f64)],
+                            BLACK.stroke_width(3),
+                        )))
+                        .map_err(err)?;
+                }
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("n = {}", rate.n),
+                        (x, 100.0 * rate.rate.max(rate.hi * f64::from(rate.n > 0)) + 1.0),
+                        centred(12).pos(Pos::new(HPos::Center, VPos::Bottom)),
+                    )))
+                    .map_err(err)?;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    r.metric.clone(),
+                    (k as f64 + 0.5, -2.0),
+                    centred(13),
+                )))
+                .map_err(err)?;
+        }
         root.present().map_err(err)?;
     }
     png(&buf)
