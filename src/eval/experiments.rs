@@ -386,7 +386,7 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     let (rows, frames) = read_run(run)?;
     if rows.iter().any(|r| r.detector != DetectorKind::Edge) {
         return Err(Error::input(
-            &run.join("candidates.csv"),
+            run.join("candidates.csv"),
             "a run of the pas_platt baseline: sweep varies the edge detector's cost weights, and the baseline ranks its handles by their inliers, with no weights",
         ));
     }
