@@ -252,31 +252,8 @@ pub fn eval(
     config: Option<&Path>,
     jobs: Option<usize>,
 ) -> Result<()> {
-    if let Some(n) = jobs
-        && !(1..=max_jobs()).contains(&n)
-    {
-        return Err(Error::Usage(format!(
-            "--jobs must be within 1..={} (4 per hardware thread), got {n}",
-            max_jobs()
-        )));
-    }
-    let suite = Suite::from_file(suite_path)?;
-    let mut eval = run::EvalConfig {
-        method: kind,
-        ..Default::default()
-    };
-    match (kind, config) {
-        (DetectorKind::Edge, Some(path)) => eval.detector = DetectorConfig::from_file(path)?,
-        (DetectorKind::PasPlatt, Some(path)) => {
-            eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
-        }
-        (_, None) => {}
-    }
+    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
     let mut dir = RunDir::begin(out)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
     let t = std::time::Instant::now();
     let evaluation = pool.install(|| run::evaluate(&suite, &eval))?;
     for (name, bytes) in &evaluation.files {
@@ -297,17 +274,87 @@ pub fn eval(
         crate::outln!("success   {k:<7} {r}");
     }
     crate::outln!("outcomes  {:?}", summary.outcomes);
-    for c in &summary.crashed {
+    print_files(&files);
+    crashes(&summary.crashed)
+}
+
+/// The suite, the run's configuration and the worker pool of `eval` and `clear`.
+fn run_setup(
+    suite_path: &Path,
+    kind: DetectorKind,
+    config: Option<&Path>,
+    jobs: Option<usize>,
+) -> Result<(Suite, run::EvalConfig, rayon::ThreadPool)> {
+    if let Some(n) = jobs
+        && !(1..=max_jobs()).contains(&n)
+    {
+        return Err(Error::Usage(format!(
+            "--jobs must be within 1..={} (4 per hardware thread), got {n}",
+            max_jobs()
+        )));
+    }
+    let suite = Suite::from_file(suite_path)?;
+    let mut eval = run::EvalConfig {
+        method: kind,
+        ..Default::default()
+    };
+    match (kind, config) {
+        (DetectorKind::Edge, Some(path)) => eval.detector = DetectorConfig::from_file(path)?,
+        (DetectorKind::PasPlatt, Some(path)) => {
+            eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
+        }
+        (_, None) => {}
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
+    Ok((suite, eval, pool))
+}
+
+/// Crashed scenes or rounds, printed; an error (exit 1) when there are any.
+fn crashes(crashed: &[crate::eval::summary::Crash]) -> Result<()> {
+    for c in crashed {
         eprintln!("edgegrasp: crashed: {c}");
     }
-    print_files(&files);
-    match summary.crashed.first() {
+    match crashed.first() {
         None => Ok(()),
         Some(c) => Err(Error::MuJoCo(format!(
             "{} scenes crashed (first: {c})",
-            summary.crashed.len()
+            crashed.len()
         ))),
     }
+}
+
+/// `clear`: the clutter-removal protocol over every scene of a suite.
+pub fn clear(
+    suite_path: &Path,
+    out: &Path,
+    kind: DetectorKind,
+    config: Option<&Path>,
+    jobs: Option<usize>,
+) -> Result<()> {
+    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let mut dir = RunDir::begin(out)?;
+    let rules = crate::eval::clear::ClearRules::default();
+    let t = std::time::Instant::now();
+    let clearing = pool.install(|| crate::eval::clear::clear(&suite, &eval, &rules))?;
+    for (name, bytes) in &clearing.files {
+        dir.write(name, bytes)?;
+    }
+    let files = dir.publish()?;
+    let s = &clearing.summary;
+    crate::outln!(
+        "{} rounds, {} attempts in {:.1} s\nGSR {}\nDR  {}\nended {:?}",
+        s.rounds,
+        s.attempts,
+        t.elapsed().as_secs_f64(),
+        s.gsr,
+        s.dr,
+        s.ended
+    );
+    print_files(&files);
+    crashes(&s.crashed)
 }
 
 /// `info`: versions and the off-screen GL backend.

@@ -2,7 +2,7 @@
 //! per subcommand (`edgegrasp::commands`), maps errors to exit codes: 0 ok,
 //! 1 regression (nightly), 2 bad input or usage, 3 environment or output failure.
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use edgegrasp::{Error, Result, commands};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -16,6 +16,26 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// What a run over a suite takes (`eval`, `clear`).
+#[derive(Args)]
+struct RunArgs {
+    /// Scene suite (TOML).
+    #[arg(long)]
+    suite: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Which detector: the paper's edge-based handles, or the Pas & Platt baseline.
+    #[arg(long, value_enum, default_value = "edge")]
+    detector: edgegrasp::baselines::DetectorKind,
+    /// Configuration of that detector (TOML).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Worker threads, 1 to 4 per hardware thread (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -69,23 +89,10 @@ enum Command {
     Detect(DetectArgs),
     /// Evaluate a suite: detect on every scene, label and execute every stage-1 hypothesis;
     /// writes one run folder: candidates.csv, summary.json, report.md, plots/, scenes/, manifest.json.
-    Eval {
-        /// Scene suite (TOML).
-        #[arg(long)]
-        suite: PathBuf,
-        /// Output folder.
-        #[arg(long)]
-        out: PathBuf,
-        /// Which detector: the paper's edge-based handles, or the Pas & Platt baseline.
-        #[arg(long, value_enum, default_value = "edge")]
-        detector: edgegrasp::baselines::DetectorKind,
-        /// Configuration of that detector (TOML).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Worker threads, 1 to 4 per hardware thread (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-    },
+    Eval(RunArgs),
+    /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
+    /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
+    Clear(RunArgs),
     /// Stage ablation from a run's candidates.csv: precision and success@1 per stage combination.
     Ablate {
         /// An eval output folder.
@@ -231,13 +238,12 @@ fn run(cli: Cli) -> Result<()> {
                 a.debug.as_deref(),
             )
         }
-        Command::Eval {
-            suite,
-            out,
-            detector,
-            config,
-            jobs,
-        } => commands::eval(&suite, &out, detector, config.as_deref(), jobs),
+        Command::Eval(a) => {
+            commands::eval(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
+        }
+        Command::Clear(a) => {
+            commands::clear(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
+        }
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),

@@ -80,7 +80,9 @@ fn compare_gives_the_hand_computed_table() {
         "{md}"
     );
     // The plot: both runs' bars (A blue, B red, mixed with white at 0.6).
-    let png = image::open(dir.path().join("out/compare.png")).unwrap().into_rgb8();
+    let png = image::open(dir.path().join("out/compare.png"))
+        .unwrap()
+        .into_rgb8();
     assert_eq!(png.dimensions(), (800, 500));
     let count = |want: [u8; 3]| png.pixels().filter(|p| p.0 == want).count();
     assert!(count([102, 102, 255]) > 1000 && count([255, 102, 102]) > 1000);

@@ -2,8 +2,10 @@
 //! analytic labels (`label`), the run over a suite (`run`) and its rows and
 //! summary (`summary`), the report and plots, experiments from a run's rows
 //! (`experiments`: ablation, weight sweep), the nightly gate (`nightly`),
+//! clutter removal (`clear`: rounds of grasps on a world that carries over),
 //! rates with intervals (`metrics`) and run folders (`rundir`).
 
+pub mod clear;
 pub mod compare;
 pub mod experiments;
 pub mod grasp;

@@ -168,10 +168,9 @@ pub fn compare_plot(rows: &[ComparedMetric], a: &str, b: &str) -> Result<Vec<u8>
             .draw()
             .map_err(err)?;
         for (k, r) in rows.iter().enumerate() {
-            for (rate, paper, colour, dx) in [
-                (&r.a, r.paper_a, BLUE, -0.2),
-                (&r.b, r.paper_b, RED, 0.2),
-            ] {
+            for (rate, paper, colour, dx) in
+                [(&r.a, r.paper_a, BLUE, -0.2), (&r.b, r.paper_b, RED, 0.2)]
+            {
                 let x = k as f64 + 0.5 + dx;
                 // A rate of nothing measured is no bar, only its n.
                 if rate.n > 0 {
@@ -188,7 +187,10 @@ pub fn compare_plot(rows: &[ComparedMetric], a: &str, b: &str) -> Result<Vec<u8>
                 chart
                     .draw_series(std::iter::once(Text::new(
                         format!("n = {}", rate.n),
-                        (x, 100.0 * rate.rate.max(rate.hi * f64::from(rate.n > 0)) + 1.0),
+                        (
+                            x,
+                            100.0 * rate.rate.max(rate.hi * f64::from(rate.n > 0)) + 1.0,
+                        ),
                         centred(12).pos(Pos::new(HPos::Center, VPos::Bottom)),
                     )))
                     .map_err(err)?;

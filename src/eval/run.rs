@@ -46,6 +46,18 @@ impl Default for EvalConfig {
     }
 }
 
+impl EvalConfig {
+    /// sha256 of the running detector's configuration (JSON).
+    pub fn detector_config_sha256(&self) -> String {
+        let json = match self.method {
+            DetectorKind::Edge => serde_json::to_vec(&self.detector),
+            DetectorKind::PasPlatt => serde_json::to_vec(&self.pas_platt),
+        }
+        .expect("configurations serialise");
+        crate::files::sha256_hex(&json)
+    }
+}
+
 /// What one scene gave: its record, and pictures for a person to look at.
 #[derive(Clone, Debug)]
 pub struct SceneResult {
@@ -66,20 +78,7 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     let view = scene.render()?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let (all, overlay) = match config.method {
-        DetectorKind::Edge => {
-            let detector = Detector::new(config.detector.clone(), scene.gripper.clone());
-            let d = detector.detect(&view.noisy);
-            let overlay = crate::detector::overlay::overlay(&view.noisy, &d);
-            (d.candidates, overlay)
-        }
-        DetectorKind::PasPlatt => {
-            let detector = PasPlatt::new(config.pas_platt.clone(), scene.gripper.clone());
-            let d = detector.detect(&view.noisy);
-            let overlay = crate::baselines::pas_platt::overlay(&view.noisy, &d);
-            (d.candidates, overlay)
-        }
-    };
+    let (all, overlay) = detect(config, &scene.gripper, &view.noisy);
     let detect_ms = t.elapsed().as_secs_f64() * 1e3;
     let pictures = if index < PICTURED_SCENES {
         let color = crate::sensor::canvas::Canvas::from_frame(&view.noisy).png()?;
@@ -123,6 +122,27 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     })
 }
 
+/// The configured detector on one frame: every candidate (handles by rank
+/// first) and its overlay.
+pub fn detect(
+    config: &EvalConfig,
+    hand: &crate::gripper::GripperModel,
+    frame: &crate::sensor::Frame,
+) -> (Vec<Candidate>, crate::sensor::canvas::Canvas) {
+    match config.method {
+        DetectorKind::Edge => {
+            let d = Detector::new(config.detector.clone(), hand.clone()).detect(frame);
+            let overlay = crate::detector::overlay::overlay(frame, &d);
+            (d.candidates, overlay)
+        }
+        DetectorKind::PasPlatt => {
+            let d = PasPlatt::new(config.pas_platt.clone(), hand.clone()).detect(frame);
+            let overlay = crate::baselines::pas_platt::overlay(frame, &d);
+            (d.candidates, overlay)
+        }
+    }
+}
+
 /// The body under a hypothesis's centre pixel in the true segmentation
 /// ("world" for the table and the background).
 fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
@@ -141,7 +161,8 @@ fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
     }
 }
 
-/// Labels one hypothesis against the true shapes and executes it in physics.
+/// Labels one hypothesis against the true shapes and executes it in physics
+/// from the settled state.
 fn execute(
     scene: &Scene,
     view: &SceneView,
@@ -149,6 +170,20 @@ fn execute(
     c: &Candidate,
     config: &EvalConfig,
 ) -> Result<CandidateRow> {
+    let mut data = Data::new(model)?;
+    Ok(execute_in(scene, view, c, config, &mut data)?.0)
+}
+
+/// Labels one hypothesis and executes it on `data` (a state of the scene's
+/// model, left where the trial ends): its row and the trial.
+pub fn execute_in(
+    scene: &Scene,
+    view: &SceneView,
+    c: &Candidate,
+    config: &EvalConfig,
+    data: &mut Data<'_>,
+) -> Result<(CandidateRow, crate::sim::trial::TrialResult)> {
+    let model = data.model();
     let target = target_body(view, model, c);
     let object = scene
         .objects
@@ -162,10 +197,9 @@ fn execute(
         .expect("rendered frames know their pose");
     let grasp = grasp_from_handle(c, &world_from_camera, &scene.gripper);
     let lab = label(scene, &grasp, config.mu);
-    let mut data = Data::new(model)?;
-    let trial = run_trial(&mut data, &scene.gripper, &grasp, &target, &config.trial)?;
+    let trial = run_trial(data, &scene.gripper, &grasp, &target, &config.trial)?;
     let f = c.features.as_ref();
-    Ok(CandidateRow {
+    let row = CandidateRow {
         scene: scene.index,
         object,
         candidate: c.id,
@@ -194,7 +228,8 @@ fn execute(
         success: u8::from(trial.outcome == Outcome::Success),
         trial_ms: (trial.simulated_s * 1e3).round(),
         detector: config.method,
-    })
+    };
+    Ok((row, trial))
 }
 
 /// A finished evaluation: the summary and the files of the run folder
@@ -256,12 +291,7 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         .map_err(|e| Error::Output(format!("CSV: {e}")))?;
     let mut summary = summarize(suite, &records, crashed);
     summary.detector = config.method;
-    let detector_config = match config.method {
-        DetectorKind::Edge => serde_json::to_vec(&config.detector),
-        DetectorKind::PasPlatt => serde_json::to_vec(&config.pas_platt),
-    }
-    .expect("configurations serialise");
-    summary.detector_config_sha256 = crate::files::sha256_hex(&detector_config);
+    summary.detector_config_sha256 = config.detector_config_sha256();
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     json.push(b'\n');
     let mut files = vec![

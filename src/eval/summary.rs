@@ -62,7 +62,7 @@ pub struct Spread {
     pub p95: f64,
 }
 
-fn spread(mut v: Vec<f64>) -> Spread {
+pub(crate) fn spread(mut v: Vec<f64>) -> Spread {
     if v.is_empty() {
         return Spread {
             median: 0.0,

@@ -321,6 +321,23 @@ fn settle_scene(
     Ok((keep_on_support(again, removed), total, speed))
 }
 
+/// The world after a grasp attempt: `objects`, where the attempt left them,
+/// settled on the scene's support (starting at rest); the names of those
+/// that left it go to `removed`.
+pub fn resettle(
+    scene: &Scene,
+    objects: Vec<SceneObject>,
+    removed: &mut Vec<String>,
+) -> Result<(Vec<SceneObject>, SettleReport)> {
+    let (settled, t, speed) = settle(scene.support, &objects, None, &scene.camera, &scene.gripper)?;
+    let report = SettleReport {
+        simulated_s: t,
+        max_speed: speed,
+        at_rest: speed < REST_SPEED,
+    };
+    Ok((keep_on_support(settled, removed), report))
+}
+
 /// The objects still on the support, bodies renumbered; the others' names
 /// go to `removed`.
 fn keep_on_support(objects: Vec<SceneObject>, removed: &mut Vec<String>) -> Vec<SceneObject> {

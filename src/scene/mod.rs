@@ -159,6 +159,12 @@ const NOISE_STREAM: u64 = 0x6E6F_6973_6531;
 impl Scene {
     /// Renders the scene's camera (gripper hidden) and applies its noise.
     pub fn render(&self) -> Result<SceneView> {
+        self.render_frame(0)
+    }
+
+    /// The `frame`-th look of the camera at this scene: the same render,
+    /// the noise drawn afresh for each frame (frame 0 is [`Scene::render`]'s).
+    pub fn render_frame(&self, frame: u64) -> Result<SceneView> {
         use crate::sim::mujoco::{Data, Model, RenderOptions, Renderer};
         let model = Model::from_xml_str(&self.mjcf())?;
         let mut data = Data::new(&model)?;
@@ -168,8 +174,9 @@ impl Scene {
             ..Default::default()
         };
         let clean = crate::sim::render_camera(&mut renderer, &mut data, "camera", &options)?;
-        let noisy =
-            crate::sensor::noise::apply(&clean.frame, &self.noise, self.seed ^ NOISE_STREAM);
+        let noise_seed =
+            (self.seed ^ NOISE_STREAM).wrapping_add(frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let noisy = crate::sensor::noise::apply(&clean.frame, &self.noise, noise_seed);
         Ok(SceneView { clean, noisy })
     }
 

@@ -5,6 +5,7 @@ use super::Frame;
 use super::frame::encode_rgb_png;
 
 /// An RGB8 image to draw on.
+#[derive(Clone, Debug)]
 pub struct Canvas {
     pub width: usize,
     pub height: usize,
