@@ -17,7 +17,9 @@ test: deps
 
 # The nightly regression run: the nightly suite evaluated (every stage-1
 # hypothesis labelled and executed) into the run folder $(OUT) and compared
-# with results/baseline.json; exit 1 on a significant drop or a crashed scene.
+# with results/baseline.json, and the clutter-removal rounds of
+# scenes/clear_nightly.toml (GSR, DR) with results/baseline_clear.json; exit 1
+# on a significant drop or a crashed scene.
 # Also, in $(PICTURES), a contact sheet of the suite's scenes and one scene
 # with the detector's pictures.
 nightly: deps
@@ -28,7 +30,8 @@ nightly: deps
 	./target/release/edgegrasp render --scene $(PICTURES)/scene_12/scene.json --out $(PICTURES)/scene_12/frame
 	./target/release/edgegrasp detect --color $(PICTURES)/scene_12/frame/color.png --depth $(PICTURES)/scene_12/frame/depth.png \
 	  --camera $(PICTURES)/scene_12/frame/camera.json --out $(PICTURES)/scene_12/detection --debug $(PICTURES)/scene_12/detection/debug
-	./target/release/edgegrasp nightly --baseline results/baseline.json --out $(OUT)
+	./target/release/edgegrasp nightly --baseline results/baseline.json --out $(OUT) \
+	  --clear scenes/clear_nightly.toml --clear-baseline results/baseline_clear.json
 
 bench: deps
 	MUJOCO_GL=egl $(CARGO) bench --bench render

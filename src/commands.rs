@@ -14,7 +14,7 @@ use crate::sim::{self, mujoco};
 use std::path::{Path, PathBuf};
 
 pub use crate::eval::experiments::{run_ablate as ablate, run_sweep as sweep};
-pub use crate::eval::nightly::run_nightly as nightly;
+pub use crate::eval::nightly::{ClearSection, run_nightly as nightly};
 
 fn print_files(files: &[PathBuf]) {
     files

@@ -136,6 +136,16 @@ enum Command {
         /// Which detector the gate runs (the baseline must be of the same one).
         #[arg(long, value_enum, default_value = "edge")]
         detector: edgegrasp::baselines::DetectorKind,
+        /// Also play this clutter-removal suite and gate its GSR and DR.
+        #[arg(long)]
+        clear: Option<PathBuf>,
+        /// The clutter-removal baseline (a `clear` run's summary.json).
+        #[arg(
+            long,
+            default_value = "results/baseline_clear.json",
+            requires = "clear"
+        )]
+        clear_baseline: PathBuf,
     },
     /// Print the MuJoCo version and the off-screen GL backend this machine uses.
     Info,
@@ -253,7 +263,19 @@ fn run(cli: Cli) -> Result<()> {
             suite,
             write_baseline,
             detector,
-        } => commands::nightly(&baseline, &suite, &out, write_baseline, detector),
+            clear,
+            clear_baseline,
+        } => commands::nightly(
+            &baseline,
+            &suite,
+            &out,
+            write_baseline,
+            detector,
+            clear.as_deref().map(|suite| commands::ClearSection {
+                suite,
+                baseline: &clear_baseline,
+            }),
+        ),
         Command::Info => commands::info(),
     }
 }

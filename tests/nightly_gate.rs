@@ -83,3 +83,75 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
         "a 20-point drop on 3 samples is not significant: {out}{err}"
     );
 }
+
+/// The nightly run with the smoke suite and the clutter-removal smoke rounds.
+fn nightly_with_clear(
+    dir: &std::path::Path,
+    out: &str,
+    write: bool,
+    clear_base: &std::path::Path,
+) -> (i32, String, String) {
+    let mut args = vec![
+        "nightly".to_string(),
+        "--suite".into(),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml").into(),
+        "--baseline".into(),
+        dir.join("baseline.json").to_str().unwrap().into(),
+        "--out".into(),
+        dir.join(out).to_str().unwrap().into(),
+        "--clear".into(),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/clear_smoke.toml").into(),
+        "--clear-baseline".into(),
+        clear_base.to_str().unwrap().into(),
+    ];
+    if write {
+        args.push("--write-baseline".into());
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(&args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+#[test]
+fn the_clutter_removal_section_gates_gsr_and_dr() {
+    let dir = tempfile::tempdir().unwrap();
+    let clear_base = dir.path().join("baseline_clear.json");
+    let (code, _, err) = nightly_with_clear(dir.path(), "first", true, &clear_base);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.path().join("first/clear/rounds.csv").exists());
+    let (code, out, err) = nightly_with_clear(dir.path(), "same", false, &clear_base);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("| clear.gsr |") && out.contains("| clear.dr |"),
+        "{out}"
+    );
+
+    // A baseline that cleared every object of 1000 placed: today's DR is a
+    // significant drop.
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&clear_base).unwrap()).unwrap();
+    assert!(s["dr"]["rate"].as_f64().unwrap() < 0.9, "{}", s["dr"]);
+    s["dr"] = serde_json::to_value(edgegrasp::eval::metrics::wilson(1000, 1000)).unwrap();
+    let high = dir.path().join("high.json");
+    std::fs::write(&high, serde_json::to_vec(&s).unwrap()).unwrap();
+    let (code, out, err) = nightly_with_clear(dir.path(), "drop", false, &high);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("clear.dr"), "{err}");
+
+    // A clutter-removal baseline of other rounds is refused before anything runs.
+    s["suite_sha256"] = "0".repeat(64).into();
+    std::fs::write(&high, serde_json::to_vec(&s).unwrap()).unwrap();
+    let (code, _, err) = nightly_with_clear(dir.path(), "other", false, &high);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("high.json") && err.contains("clear_smoke"),
+        "{err}"
+    );
+    assert!(!dir.path().join("other").exists());
+}

@@ -7,10 +7,12 @@
 //! runs; a metric on one side only, a rate that is no proportion, n = 0 or a
 //! p-value that is not a number is an error, never a pass.
 
+use super::clear::ClearSummary;
 use super::metrics::{Rate, drop_p_value};
 use super::run::{EvalConfig, evaluate};
 use super::rundir::RunDir;
 use super::summary::{Crash, Summary};
+use crate::baselines::DetectorKind;
 use crate::error::{Error, Result};
 use crate::scene::Suite;
 use serde::Serialize;
@@ -118,30 +120,89 @@ pub fn compare(
 ) -> Result<Vec<MetricComparison>> {
     let (base, cur) = (metrics(baseline), metrics(now));
     check_same_metrics(&base, &cur, baseline_path)?;
-    let mut out = Vec::new();
-    for (name, b) in &base {
-        let n = &cur[name];
-        b.check()
-            .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
-        n.check()
-            .map_err(|m| Error::Regression(format!("{name} cannot be compared: {m}")))?;
-        let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
-        if p.is_nan() {
-            return Err(Error::Regression(format!(
-                "{name}: the drop test gave no p-value"
-            )));
-        }
-        let difference = n.rate - b.rate;
-        out.push(MetricComparison {
-            metric: name.clone(),
-            baseline: *b,
-            now: *n,
-            difference,
-            p,
-            regressed: -difference > MIN_DROP && p < MAX_P,
-        });
+    base.iter()
+        .map(|(name, b)| compare_rate(name, b, &cur[name], baseline_path))
+        .collect()
+}
+
+/// One gated rate, then and now: an input error when the baseline's is no
+/// proportion, a gate error (exit 1) when this run's cannot be compared.
+fn compare_rate(name: &str, b: &Rate, n: &Rate, baseline_path: &Path) -> Result<MetricComparison> {
+    b.check()
+        .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
+    n.check()
+        .map_err(|m| Error::Regression(format!("{name} cannot be compared: {m}")))?;
+    let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
+    if p.is_nan() {
+        return Err(Error::Regression(format!(
+            "{name}: the drop test gave no p-value"
+        )));
     }
-    Ok(out)
+    let difference = n.rate - b.rate;
+    Ok(MetricComparison {
+        metric: name.to_string(),
+        baseline: *b,
+        now: *n,
+        difference,
+        p,
+        regressed: -difference > MIN_DROP && p < MAX_P,
+    })
+}
+
+/// The clutter-removal section: this run's GSR and DR against the clear baseline's.
+pub fn compare_clear(
+    baseline: &ClearSummary,
+    now: &ClearSummary,
+    baseline_path: &Path,
+) -> Result<Vec<MetricComparison>> {
+    [
+        ("clear.gsr", baseline.gsr, now.gsr),
+        ("clear.dr", baseline.dr, now.dr),
+    ]
+    .iter()
+    .map(|(name, b, n)| compare_rate(name, b, n, baseline_path))
+    .collect()
+}
+
+/// Checks that a clutter-removal baseline was recorded on `suite` with `detector`.
+fn check_clear_baseline(
+    base: &ClearSummary,
+    baseline_path: &Path,
+    suite: &Suite,
+    detector: DetectorKind,
+) -> Result<()> {
+    if base.suite != suite.name || base.suite_sha256 != suite.sha256 {
+        return Err(Error::input(
+            baseline_path,
+            format!(
+                "recorded on clutter-removal suite '{}', not on the rounds of '{}' (content differs): \
+                 record a baseline for it with --write-baseline",
+                base.suite, suite.name
+            ),
+        ));
+    }
+    if base.detector != detector {
+        return Err(Error::input(
+            baseline_path,
+            format!(
+                "recorded with detector {:?}, but this run is {detector:?}",
+                base.detector
+            ),
+        ));
+    }
+    for (name, r) in [("gsr", base.gsr), ("dr", base.dr)] {
+        r.check()
+            .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
+    }
+    Ok(())
+}
+
+/// Reads a clutter-removal baseline (a `clear` run's `summary.json`).
+pub fn read_clear_baseline(path: &Path) -> Result<ClearSummary> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::input(path, format!("cannot read: {e}")))?;
+    crate::files::from_json(&text)
+        .map_err(|e| Error::input(path, format!("not a clutter-removal baseline: {e}")))
 }
 
 /// The comparison as a markdown table, crashed scenes with their error kind below.
@@ -188,17 +249,30 @@ fn check_writable(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The optional clutter-removal section of a night: its suite and baseline files.
+pub struct ClearSection<'a> {
+    pub suite: &'a Path,
+    pub baseline: &'a Path,
+}
+
 /// `edgegrasp nightly`: evaluates the suite into `out` and gates it against
-/// the baseline (or, with `write`, records the run as the new baseline).
+/// the baseline (or, with `write`, records the run as the new baseline);
+/// with `clear`, also plays its clutter-removal rounds into `out/clear` and
+/// gates GSR and DR against its own baseline the same way.
 /// Exit 1 (a `Regression` error) on a significant drop or a crashed scene.
 pub fn run_nightly(
     baseline: &Path,
     suite_path: &Path,
     out: &Path,
     write: bool,
-    detector: crate::baselines::DetectorKind,
+    detector: DetectorKind,
+    clear: Option<ClearSection>,
 ) -> Result<()> {
     let suite = Suite::from_file(suite_path)?;
+    let clear_suite = clear
+        .as_ref()
+        .map(|c| Suite::from_file(c.suite))
+        .transpose()?;
     // Everything that can refuse the run is checked before the first scene.
     let (baseline_dir, baseline_name) = crate::files::dir_and_name(baseline)?;
     let base = if write {
@@ -219,6 +293,18 @@ pub fn run_nightly(
         }
         Some(base)
     };
+    let clear_base = match (&clear, &clear_suite) {
+        (Some(c), Some(_)) if write => {
+            check_writable(crate::files::dir_and_name(c.baseline)?.0)?;
+            None
+        }
+        (Some(c), Some(cs)) => {
+            let b = read_clear_baseline(c.baseline)?;
+            check_clear_baseline(&b, c.baseline, cs, detector)?;
+            Some(b)
+        }
+        _ => None,
+    };
     let mut dir = RunDir::begin(out)?;
     let config = EvalConfig {
         method: detector,
@@ -228,6 +314,16 @@ pub fn run_nightly(
     for (name, bytes) in &evaluation.files {
         dir.write(name, bytes)?;
     }
+    let clearing = match &clear_suite {
+        Some(cs) => {
+            let c = super::clear::clear(cs, &config, &super::clear::ClearRules::default())?;
+            for (name, bytes) in &c.files {
+                dir.write(&format!("clear/{name}"), bytes)?;
+            }
+            Some(c)
+        }
+        None => None,
+    };
     let summary = &evaluation.summary;
     let Some(base) = base else {
         dir.publish()?;
@@ -244,10 +340,31 @@ pub fn run_nightly(
             summary.scenes,
             summary.candidates
         );
+        if let (Some(c), Some(clearing)) = (&clear, &clearing) {
+            let mut json =
+                serde_json::to_vec_pretty(&clearing.summary).expect("summaries serialise");
+            json.push(b'\n');
+            let (dir, name) = crate::files::dir_and_name(c.baseline)?;
+            crate::files::write_files_atomically(dir, &[(name, json)])?;
+            crate::outln!(
+                "wrote clutter-removal baseline {} ({} rounds, {} attempts)",
+                c.baseline.display(),
+                clearing.summary.rounds,
+                clearing.summary.attempts
+            );
+        }
         return Ok(());
     };
-    let rows = compare(&base, summary, baseline)?;
-    let md = markdown(&rows, &summary.crashed);
+    let mut rows = compare(&base, summary, baseline)?;
+    let mut crashed = summary.crashed.clone();
+    if let (Some(c), Some(b), Some(clearing)) = (&clear, &clear_base, &clearing) {
+        rows.extend(compare_clear(b, &clearing.summary, c.baseline)?);
+        crashed.extend(clearing.summary.crashed.iter().map(|x| Crash {
+            message: format!("clutter-removal round: {}", x.message),
+            ..x.clone()
+        }));
+    }
+    let md = markdown(&rows, &crashed);
     crate::out!("{md}");
     dir.write("comparison.md", md.as_bytes())?;
     dir.publish()?;
@@ -256,7 +373,7 @@ pub fn run_nightly(
         .filter(|r| r.regressed)
         .map(|r| r.metric.as_str())
         .collect();
-    if regressed.is_empty() && summary.crashed.is_empty() {
+    if regressed.is_empty() && crashed.is_empty() {
         crate::outln!("no significant regression against {}", baseline.display());
         return Ok(());
     }
@@ -264,8 +381,8 @@ pub fn run_nightly(
     if !regressed.is_empty() {
         why.push(format!("regression in {}", regressed.join(", ")));
     }
-    if !summary.crashed.is_empty() {
-        why.push(format!("{} scenes crashed", summary.crashed.len()));
+    if !crashed.is_empty() {
+        why.push(format!("{} scenes crashed", crashed.len()));
     }
     Err(Error::Regression(why.join("; ")))
 }
