@@ -3,65 +3,20 @@
 
 mod common;
 
+use common::{block, cuboid, scene_with as world};
 use edgegrasp::eval::clear::{ClearRules, Round, RoundEnd, carry_over, run_round};
 use edgegrasp::eval::run::EvalConfig;
 use edgegrasp::geometry::collision::Primitive;
-use edgegrasp::scene::objects::{ObjectDef, Part};
-use edgegrasp::scene::{Scene, SceneObject, Suite, generate::generate};
+use edgegrasp::scene::{Scene, Suite};
 use edgegrasp::sim::mujoco::{Data, Model, ObjectKind};
 use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
 use std::process::Command;
-
-/// A block of half extents `half` (m) and `mass` (kg), resting on its base.
-fn block(name: &str, shape: Primitive, mass: f64, rgba: [f64; 4]) -> ObjectDef {
-    ObjectDef {
-        name: name.into(),
-        parts: vec![Part {
-            shape,
-            pos: [0.0; 3],
-            quat: [1.0, 0.0, 0.0, 0.0],
-            rgba,
-        }],
-        mass,
-        friction: 0.8,
-        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
-    }
-}
-
-fn cuboid(half: [f64; 3], mass: f64, rgba: [f64; 4]) -> ObjectDef {
-    block("block", Primitive::Box { half }, mass, rgba)
-}
-
-/// The smoke suite's first scene (a camera 0.6 m away, 10 deg from
-/// vertical, no noise) with these objects instead, at rest at (x, y).
-fn world(objects: Vec<(ObjectDef, [f64; 2])>) -> Scene {
-    let suite = Suite::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/smoke.toml"),
-    )
-    .unwrap();
-    let mut scene = generate(&suite, 0).unwrap();
-    scene.objects = objects
-        .into_iter()
-        .enumerate()
-        .map(|(k, (def, [x, y]))| {
-            let z = -def.bounds().0.z;
-            SceneObject {
-                body: format!("obj_{k}"),
-                def,
-                pos: [x, y, z],
-                quat: [1.0, 0.0, 0.0, 0.0],
-            }
-        })
-        .collect();
-    scene
-}
 
 fn round(scene: Scene) -> Round {
     run_round(scene, &EvalConfig::default(), &ClearRules::default(), false).unwrap()
 }
 
-const RED: [f64; 4] = [0.8, 0.2, 0.2, 1.0];
-const BLUE: [f64; 4] = [0.2, 0.3, 0.8, 1.0];
+use common::{BLUE, RED};
 
 #[test]
 fn two_separate_boxes_are_cleared_in_two_grasps() {

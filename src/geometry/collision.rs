@@ -64,7 +64,7 @@ impl Primitive {
 
     /// parry's shape, and the local rotation that maps parry's y-axis
     /// cylinders onto MuJoCo's z-axis ones.
-    fn parry(&self) -> (SharedShape, UnitQuaternion<f64>) {
+    pub(crate) fn parry(&self) -> (SharedShape, UnitQuaternion<f64>) {
         let y_to_z =
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
         match *self {
@@ -91,7 +91,8 @@ impl Primitive {
     }
 }
 
-fn to_pose(p: &Isometry3<f64>) -> Pose {
+/// parry's (glam) pose of a nalgebra isometry.
+pub(crate) fn to_pose(p: &Isometry3<f64>) -> Pose {
     Pose::from_parts(
         Vector::from(p.translation.vector),
         Rotation::from(p.rotation),

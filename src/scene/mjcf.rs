@@ -15,20 +15,23 @@ pub const GRIPPER_PARK: [f64; 3] = [0.0, 0.0, 1.5];
 /// Walls around the workspace: (inner half x, inner half y, height).
 pub type Walls = (f64, f64, f64);
 
-fn walls_xml(name: &str, (hx, hy, height): Walls) -> String {
-    let t = 0.01;
-    let z = height / 2.0;
-    let h = height / 2.0;
-    let [r, g, b, _] = TABLE_RGBA;
+/// The four 1 cm thick wall boxes round the workspace: (centre, half sizes).
+pub fn wall_boxes((hx, hy, height): Walls) -> [([f64; 3], [f64; 3]); 4] {
+    let (t, h) = (0.01, height / 2.0);
     [
-        (0.0, hy + t, hx + 2.0 * t, t),
-        (0.0, -hy - t, hx + 2.0 * t, t),
-        (hx + t, 0.0, t, hy),
-        (-hx - t, 0.0, t, hy),
+        ([0.0, hy + t, h], [hx + 2.0 * t, t, h]),
+        ([0.0, -hy - t, h], [hx + 2.0 * t, t, h]),
+        ([hx + t, 0.0, h], [t, hy, h]),
+        ([-hx - t, 0.0, h], [t, hy, h]),
     ]
+}
+
+fn walls_xml(name: &str, walls: Walls) -> String {
+    let [r, g, b, _] = TABLE_RGBA;
+    wall_boxes(walls)
     .iter()
     .enumerate()
-    .map(|(k, (x, y, sx, sy))| {
+    .map(|(k, ([x, y, z], [sx, sy, h]))| {
         format!(r#"<geom name="{name}_{k}" type="box" pos="{x} {y} {z}" size="{sx} {sy} {h}" rgba="{} {} {} 1"/>"#, r * 0.8, g * 0.8, b * 0.8)
     })
     .collect::<Vec<_>>()

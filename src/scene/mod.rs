@@ -144,6 +144,48 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// The settled scene as rapier simulates it: the table top (a box whose
+    /// top face is z = 0), the bin's walls where there is one, and every
+    /// object at its pose with its parts, mass and friction.
+    pub fn rapier_world(&self) -> crate::sim::rapier::WorldSpec {
+        use crate::geometry::collision::Primitive;
+        use nalgebra::Isometry3;
+        let [tx, ty, tz] = mjcf::TABLE_HALF;
+        let mut fixed = vec![(
+            Isometry3::translation(0.0, 0.0, -tz),
+            Primitive::Box { half: [tx, ty, tz] },
+        )];
+        if self.support == Support::Bin {
+            for (centre, half) in
+                mjcf::wall_boxes((mjcf::BIN_INNER[0], mjcf::BIN_INNER[1], mjcf::BIN_HEIGHT))
+            {
+                fixed.push((
+                    Isometry3::translation(centre[0], centre[1], centre[2]),
+                    Primitive::Box { half },
+                ));
+            }
+        }
+        let bodies = self
+            .objects
+            .iter()
+            .map(|o| crate::sim::rapier::BodySpec {
+                name: o.body.clone(),
+                parts: o
+                    .def
+                    .parts
+                    .iter()
+                    .map(|p| (crate::geometry::pose_wxyz(p.pos, p.quat), p.shape))
+                    .collect(),
+                mass: o.def.mass,
+                friction: o.def.friction,
+                pose: crate::geometry::pose_wxyz(o.pos, o.quat),
+            })
+            .collect();
+        crate::sim::rapier::WorldSpec { fixed, bodies }
+    }
+}
+
 /// A scene as its camera sees it.
 pub struct SceneView {
     /// The perfect render and its segmentation (body ids).

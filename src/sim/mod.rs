@@ -1,8 +1,10 @@
-//! Simulation: MuJoCo physics and rendering. `mujoco` is the binding layer
+//! Simulation: MuJoCo physics and rendering, and rapier3d as a second
+//! engine for the grasp trial (`rapier`). `mujoco` is the binding layer
 //! (the only `unsafe` in edgegrasp); this module turns its renders into `Frame`s.
 
 #[allow(unsafe_code)]
 pub mod mujoco;
+pub mod rapier;
 pub mod trial;
 
 use crate::error::{Error, Result};

@@ -314,3 +314,62 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     }
     !c
 }
+
+/// An object of one part, `mass` (kg), friction 0.8, resting on its base.
+pub fn block(
+    name: &str,
+    shape: edgegrasp::geometry::collision::Primitive,
+    mass: f64,
+    rgba: [f64; 4],
+) -> edgegrasp::scene::objects::ObjectDef {
+    edgegrasp::scene::objects::ObjectDef {
+        name: name.into(),
+        parts: vec![edgegrasp::scene::objects::Part {
+            shape,
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            rgba,
+        }],
+        mass,
+        friction: 0.8,
+        rest_poses: vec![[1.0, 0.0, 0.0, 0.0]],
+    }
+}
+
+pub fn cuboid(half: [f64; 3], mass: f64, rgba: [f64; 4]) -> edgegrasp::scene::objects::ObjectDef {
+    block(
+        "block",
+        edgegrasp::geometry::collision::Primitive::Box { half },
+        mass,
+        rgba,
+    )
+}
+
+/// The smoke suite's first scene (a camera 0.6 m away, 10 deg from
+/// vertical, no noise) with these objects instead, at rest at (x, y).
+pub fn scene_with(
+    objects: Vec<(edgegrasp::scene::objects::ObjectDef, [f64; 2])>,
+) -> edgegrasp::scene::Scene {
+    let suite = edgegrasp::scene::Suite::from_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/smoke.toml"),
+    )
+    .unwrap();
+    let mut scene = edgegrasp::scene::generate::generate(&suite, 0).unwrap();
+    scene.objects = objects
+        .into_iter()
+        .enumerate()
+        .map(|(k, (def, [x, y]))| {
+            let z = -def.bounds().0.z;
+            edgegrasp::scene::SceneObject {
+                body: format!("obj_{k}"),
+                def,
+                pos: [x, y, z],
+                quat: [1.0, 0.0, 0.0, 0.0],
+            }
+        })
+        .collect();
+    scene
+}
+
+pub const RED: [f64; 4] = [0.8, 0.2, 0.2, 1.0];
+pub const BLUE: [f64; 4] = [0.2, 0.3, 0.8, 1.0];

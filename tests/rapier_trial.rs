@@ -1,0 +1,106 @@
+//! The grasp trial in rapier3d against the same trial in MuJoCo: the same
+//! grasps give the same outcome classes, the fingers press with the model's
+//! force, and rapier's trial is deterministic.
+
+mod common;
+
+use common::{RED, cuboid, scene_with};
+use edgegrasp::scene::Scene;
+use edgegrasp::sim::mujoco::{Data, Model};
+use edgegrasp::sim::rapier;
+use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, TrialResult, run_trial};
+
+/// A 3 x 6 x 4 cm box of 100 g at the origin.
+fn box_scene(mass: f64) -> Scene {
+    scene_with(vec![(cuboid([0.015, 0.03, 0.02], mass, RED), [0.0, 0.0])])
+}
+
+/// From above, closing across the box's 3 cm side, fingertips 2.5 cm below
+/// its top, `at` the fingertips' midpoint.
+fn grasp(at: [f64; 3]) -> Grasp {
+    Grasp {
+        tip: at,
+        approach: [0.0, 0.0, -1.0],
+        closing: [1.0, 0.0, 0.0],
+        opening: 0.06,
+    }
+}
+
+fn both(scene: &Scene, g: &Grasp) -> (TrialResult, TrialResult) {
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    let config = TrialConfig::default();
+    let mujoco = run_trial(&mut data, &scene.gripper, g, "obj_0", &config).unwrap();
+    let (rapier, _) =
+        rapier::run_trial(&scene.rapier_world(), &scene.gripper, g, "obj_0", &config).unwrap();
+    (mujoco, rapier)
+}
+
+#[test]
+fn a_box_comes_up_in_both_engines_a_miss_and_a_grasp_into_the_table_fail_alike() {
+    let scene = box_scene(0.1);
+    let (m, r) = both(&scene, &grasp([0.0, 0.0, 0.015]));
+    assert_eq!((m.outcome, r.outcome), (Outcome::Success, Outcome::Success));
+    assert!(
+        (r.target_rise - 0.10).abs() < 0.01,
+        "rapier lifted it {:.4} m",
+        r.target_rise
+    );
+    // 5 cm beside the box (the fingers' insides 2 cm clear of it).
+    let (m, r) = both(&scene, &grasp([0.0, 0.08, 0.015]));
+    assert_eq!(
+        (m.outcome, r.outcome),
+        (Outcome::NoContact, Outcome::NoContact)
+    );
+    // Fingertips 8 cm into the table: at the pre-grasp they are still 3 cm in.
+    let (m, r) = both(&scene, &grasp([0.2, 0.0, -0.08]));
+    assert_eq!(
+        (m.outcome, r.outcome),
+        (Outcome::PregraspCollision, Outcome::PregraspCollision)
+    );
+}
+
+#[test]
+fn a_heavy_slippery_box_slips_in_both_engines() {
+    let mut scene = box_scene(5.0);
+    scene.objects[0].def.friction = 0.05;
+    scene.gripper.friction = 0.05;
+    let (m, r) = both(&scene, &grasp([0.0, 0.0, 0.015]));
+    assert_eq!((m.outcome, r.outcome), (Outcome::Slipped, Outcome::Slipped));
+}
+
+#[test]
+fn each_finger_presses_with_the_force_limit_and_the_trial_repeats_exactly() {
+    let scene = box_scene(0.1);
+    let run = || {
+        rapier::run_trial(
+            &scene.rapier_world(),
+            &scene.gripper,
+            &grasp([0.0, 0.0, 0.015]),
+            "obj_0",
+            &TrialConfig::default(),
+        )
+        .unwrap()
+    };
+    let (result, mut world) = run();
+    assert_eq!(result.outcome, Outcome::Success);
+    let limit = scene.gripper.finger_force;
+    for f in world.pad_forces("obj_0") {
+        assert!(
+            (f - limit).abs() <= 0.1 * limit,
+            "a pad presses with {f:.1} N, the limit is {limit} N"
+        );
+    }
+    let (again, mut world2) = run();
+    assert_eq!(result, again);
+    world2.pad_forces("obj_0");
+    assert_eq!(world.body_position("obj_0"), world2.body_position("obj_0"));
+    assert_eq!(world.finger_positions(), world2.finger_positions());
+}
+
+#[test]
+fn a_settled_scene_stays_put_in_rapier() {
+    let scene = box_scene(0.1);
+    let drift = rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0);
+    assert!(drift < 0.002, "the box moved {drift:.4} m in 1 s");
+}
