@@ -251,8 +251,10 @@ pub fn eval(
     kind: DetectorKind,
     config: Option<&Path>,
     jobs: Option<usize>,
+    engine: crate::eval::engines::Engine,
 ) -> Result<()> {
-    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let (suite, mut eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    eval.engine = engine;
     let mut dir = RunDir::begin(out)?;
     let t = std::time::Instant::now();
     let evaluation = pool.install(|| run::evaluate(&suite, &eval))?;
@@ -274,6 +276,15 @@ pub fn eval(
         crate::outln!("success   {k:<7} {r}");
     }
     crate::outln!("outcomes  {:?}", summary.outcomes);
+    if let Some(e) = &summary.engines {
+        crate::outln!(
+            "engines   MuJoCo {}, rapier3d {}, agreement {}, kappa {}",
+            e.mujoco,
+            e.rapier,
+            e.agreement,
+            e.kappa.map_or("-".into(), |k| format!("{k:.3}"))
+        );
+    }
     print_files(&files);
     crashes(&summary.crashed)
 }

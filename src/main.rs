@@ -18,6 +18,17 @@ struct Cli {
     command: Command,
 }
 
+/// `eval`: a run over a suite, and the engine that executes its trials.
+#[derive(Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Physics engine of the trials: MuJoCo, rapier3d, or both (then
+    /// candidates.csv gains outcome_rapier and the report their agreement).
+    #[arg(long, value_enum, default_value = "mujoco")]
+    engine: edgegrasp::eval::engines::Engine,
+}
+
 /// What a run over a suite takes (`eval`, `clear`).
 #[derive(Args)]
 struct RunArgs {
@@ -89,7 +100,7 @@ enum Command {
     Detect(DetectArgs),
     /// Evaluate a suite: detect on every scene, label and execute every stage-1 hypothesis;
     /// writes one run folder: candidates.csv, summary.json, report.md, plots/, scenes/, manifest.json.
-    Eval(RunArgs),
+    Eval(EvalArgs),
     /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
     /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
     Clear(RunArgs),
@@ -248,9 +259,14 @@ fn run(cli: Cli) -> Result<()> {
                 a.debug.as_deref(),
             )
         }
-        Command::Eval(a) => {
-            commands::eval(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
-        }
+        Command::Eval(EvalArgs { run: a, engine }) => commands::eval(
+            &a.suite,
+            &a.out,
+            a.detector,
+            a.config.as_deref(),
+            a.jobs,
+            engine,
+        ),
         Command::Clear(a) => {
             commands::clear(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
         }

@@ -104,3 +104,46 @@ fn a_settled_scene_stays_put_in_rapier() {
     let drift = rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0);
     assert!(drift < 0.002, "the box moved {drift:.4} m in 1 s");
 }
+
+#[test]
+fn eval_with_both_engines_reports_their_agreement() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args([
+            "eval",
+            "--suite",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml"),
+            "--out",
+            out.to_str().unwrap(),
+            "--engine",
+            "both",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = edgegrasp::eval::experiments::read_candidates(&out.join("candidates.csv")).unwrap();
+    assert!(!rows.is_empty());
+    assert!(rows.iter().all(|r| r.outcome_rapier.is_some()));
+    let agree = rows
+        .iter()
+        .filter(|r| r.success_rapier == Some(r.success))
+        .count();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let e = &summary["engines"];
+    assert_eq!(summary["engine"], "both");
+    assert_eq!(e["agreement"]["n"].as_u64().unwrap() as usize, rows.len());
+    let rate = e["agreement"]["rate"].as_f64().unwrap();
+    assert!((rate - agree as f64 / rows.len() as f64).abs() < 1e-9);
+    let confused: u64 = e["confusion"]
+        .as_object()
+        .unwrap()
+        .values()
+        .flat_map(|m| m.as_object().unwrap().values())
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(confused as usize, rows.len());
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("MuJoCo against rapier3d"), "{report}");
+}

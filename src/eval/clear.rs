@@ -231,7 +231,7 @@ pub fn run_round(
         }
         let model = Model::from_xml_str(&world.mjcf())?;
         let mut data = Data::new(&model)?;
-        let (row, trial) = execute_in(&world, &view, top, config, &mut data)?;
+        let (row, trial, _) = execute_in(&world, &view, top, config, &mut data)?;
         let next = carry_over(&world, &data, &trial.lifted)?;
         let (up, fell) = (next.up, next.fell);
         world = next.world;
@@ -432,6 +432,11 @@ pub fn clear(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> Result<C
         .expect("a valid template"),
     );
     bar.set_message(format!("clear {}", suite.name));
+    // The world carries over from MuJoCo's state: MuJoCo runs the trials.
+    let config = &EvalConfig {
+        engine: super::engines::Engine::Mujoco,
+        ..config.clone()
+    };
     let outcomes: Vec<(usize, Result<Round>)> = (0..suite.len())
         .into_par_iter()
         .map(|i| {

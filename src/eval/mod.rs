@@ -7,6 +7,7 @@
 
 pub mod clear;
 pub mod compare;
+pub mod engines;
 pub mod experiments;
 pub mod grasp;
 pub mod label;

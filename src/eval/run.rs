@@ -4,6 +4,7 @@
 //! state. One row per hypothesis goes to `candidates.csv`; `summary.json`
 //! is computed from those rows alone.
 
+use super::engines::Engine;
 use super::grasp::grasp_from_handle;
 use super::label::label;
 use super::summary::{CandidateRow, Crash, SceneRecord, Summary, summarize};
@@ -31,6 +32,8 @@ pub struct EvalConfig {
     pub mu: f64,
     /// Safety cap on hypotheses executed per frame; hitting it is logged. (default: 300)
     pub max_candidates: usize,
+    /// Which physics engine executes the trials. (default: mujoco)
+    pub engine: Engine,
 }
 
 impl Default for EvalConfig {
@@ -42,6 +45,7 @@ impl Default for EvalConfig {
             trial: TrialConfig::default(),
             mu: 0.5,
             max_candidates: 300,
+            engine: Engine::Mujoco,
         }
     }
 }
@@ -102,12 +106,17 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     }
     let model = Model::from_xml_str(&scene.mjcf())?;
     let mut rows = Vec::new();
-    let mut trial_wall_ms = Vec::new();
+    let (mut trial_wall_ms, mut rapier_trial_wall_ms) = (Vec::new(), Vec::new());
     for c in candidates {
         let t = Instant::now();
-        rows.push(execute(&scene, &view, &model, c, config)?);
-        trial_wall_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        let mut data = Data::new(&model)?;
+        let (row, _, rapier_ms) = execute_in(&scene, &view, c, config, &mut data)?;
+        rows.push(row);
+        trial_wall_ms.push(t.elapsed().as_secs_f64() * 1e3 - rapier_ms.unwrap_or(0.0));
+        rapier_trial_wall_ms.extend(rapier_ms);
     }
+    let rapier_drift_m = (config.engine != Engine::Mujoco)
+        .then(|| crate::sim::rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0));
     Ok(SceneResult {
         record: SceneRecord {
             index,
@@ -116,6 +125,8 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
             render_ms,
             detect_ms,
             trial_wall_ms,
+            rapier_trial_wall_ms,
+            rapier_drift_m,
         },
         capped,
         pictures,
@@ -161,28 +172,18 @@ fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
     }
 }
 
-/// Labels one hypothesis against the true shapes and executes it in physics
-/// from the settled state.
-fn execute(
-    scene: &Scene,
-    view: &SceneView,
-    model: &Model,
-    c: &Candidate,
-    config: &EvalConfig,
-) -> Result<CandidateRow> {
-    let mut data = Data::new(model)?;
-    Ok(execute_in(scene, view, c, config, &mut data)?.0)
-}
-
-/// Labels one hypothesis and executes it on `data` (a state of the scene's
-/// model, left where the trial ends): its row and the trial.
+/// Labels one hypothesis and executes it in the configured engine(s), in
+/// MuJoCo on `data` (a state of the scene's model, left where the trial
+/// ends): its row, the trial that decides `outcome` (MuJoCo's unless the
+/// engine is rapier alone), and the rapier trial's wall time (ms) when
+/// rapier ran beside MuJoCo.
 pub fn execute_in(
     scene: &Scene,
     view: &SceneView,
     c: &Candidate,
     config: &EvalConfig,
     data: &mut Data<'_>,
-) -> Result<(CandidateRow, crate::sim::trial::TrialResult)> {
+) -> Result<(CandidateRow, crate::sim::trial::TrialResult, Option<f64>)> {
     let model = data.model();
     let target = target_body(view, model, c);
     let object = scene
@@ -197,7 +198,34 @@ pub fn execute_in(
         .expect("rendered frames know their pose");
     let grasp = grasp_from_handle(c, &world_from_camera, &scene.gripper);
     let lab = label(scene, &grasp, config.mu);
-    let trial = run_trial(data, &scene.gripper, &grasp, &target, &config.trial)?;
+    let rapier = || {
+        crate::sim::rapier::run_trial(
+            &scene.rapier_world(),
+            &scene.gripper,
+            &grasp,
+            &target,
+            &config.trial,
+        )
+        .map(|(trial, _)| trial)
+    };
+    let (trial, beside, rapier_ms) = match config.engine {
+        Engine::Mujoco => (
+            run_trial(data, &scene.gripper, &grasp, &target, &config.trial)?,
+            None,
+            None,
+        ),
+        Engine::Rapier => (rapier()?, None, None),
+        Engine::Both => {
+            let mujoco = run_trial(data, &scene.gripper, &grasp, &target, &config.trial)?;
+            let t = Instant::now();
+            let r = rapier()?;
+            (
+                mujoco,
+                Some(r.outcome),
+                Some(t.elapsed().as_secs_f64() * 1e3),
+            )
+        }
+    };
     let f = c.features.as_ref();
     let row = CandidateRow {
         scene: scene.index,
@@ -228,8 +256,10 @@ pub fn execute_in(
         success: u8::from(trial.outcome == Outcome::Success),
         trial_ms: (trial.simulated_s * 1e3).round(),
         detector: config.method,
+        outcome_rapier: beside,
+        success_rapier: beside.map(|o| u8::from(o == Outcome::Success)),
     };
-    Ok((row, trial))
+    Ok((row, trial, rapier_ms))
 }
 
 /// A finished evaluation: the summary and the files of the run folder
@@ -292,6 +322,7 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
     let mut summary = summarize(suite, &records, crashed);
     summary.detector = config.method;
     summary.detector_config_sha256 = config.detector_config_sha256();
+    summary.engine = config.engine;
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     json.push(b'\n');
     let mut files = vec![
@@ -299,7 +330,12 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         ("summary.json".to_string(), json),
         (
             "report.md".to_string(),
-            (super::report::report_md(&summary) + &super::report::failure_breakdown(&all_rows))
+            (super::report::report_md(&summary)
+                + &super::report::failure_breakdown(&all_rows)
+                + &summary
+                    .engines
+                    .as_ref()
+                    .map_or(String::new(), |e| super::engines::report_md(e, &all_rows)))
                 .into_bytes(),
         ),
         (

@@ -53,6 +53,11 @@ pub struct CandidateRow {
     /// The detector that proposed it (stages mean that detector's stages).
     #[serde(default)]
     pub detector: crate::baselines::DetectorKind,
+    /// With `--engine both`: the trial's outcome in rapier3d (`outcome` is MuJoCo's).
+    #[serde(default)]
+    pub outcome_rapier: Option<Outcome>,
+    #[serde(default)]
+    pub success_rapier: Option<u8>,
 }
 
 /// Median and 95th percentile (ms).
@@ -102,6 +107,11 @@ pub struct SceneRecord {
     pub render_ms: f64,
     pub detect_ms: f64,
     pub trial_wall_ms: Vec<f64>,
+    /// Wall time of each rapier3d trial (with `--engine both`).
+    pub rapier_trial_wall_ms: Vec<f64>,
+    /// Largest object displacement (m) of the settled scene held 1 s in
+    /// rapier3d (with `--engine rapier` or `both`).
+    pub rapier_drift_m: Option<f64>,
 }
 
 /// A scene that failed to evaluate: its error's kind and message.
@@ -154,6 +164,12 @@ pub struct Summary {
     /// handle on shows too.
     pub per_object: BTreeMap<String, BTreeMap<String, Rate>>,
     pub timing_ms: BTreeMap<String, Spread>,
+    /// The engine that executed the trials, and with `both` how far
+    /// MuJoCo and rapier3d agree.
+    #[serde(default)]
+    pub engine: super::engines::Engine,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub engines: Option<super::engines::EnginesSummary>,
 }
 
 fn rate(rows: &[&CandidateRow], pick: impl Fn(&CandidateRow) -> bool) -> Rate {
@@ -255,6 +271,15 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
             ),
         ),
     ]);
+    let mut timing_ms = timing_ms;
+    let rapier_ms: Vec<f64> = results
+        .iter()
+        .flat_map(|s| s.rapier_trial_wall_ms.iter().copied())
+        .collect();
+    if !rapier_ms.is_empty() {
+        timing_ms.insert("trial_rapier".to_string(), spread(rapier_ms));
+    }
+    let drifts: Vec<f64> = results.iter().filter_map(|s| s.rapier_drift_m).collect();
     Summary {
         suite: suite.name.clone(),
         suite_sha256: suite.sha256.clone(),
@@ -275,6 +300,8 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
         outcomes,
         per_object,
         timing_ms,
+        engine: Default::default(),
+        engines: super::engines::summarize(&rows, &drifts),
     }
 }
 
@@ -316,11 +343,15 @@ mod tests {
             success,
             trial_ms: 0.0,
             detector: Default::default(),
+            outcome_rapier: None,
+            success_rapier: None,
         }
     }
 
     fn scene(index: usize, object: &str, rows: Vec<CandidateRow>) -> SceneRecord {
         SceneRecord {
+            rapier_trial_wall_ms: Vec::new(),
+            rapier_drift_m: None,
             index,
             objects: vec![object.into()],
             rows,

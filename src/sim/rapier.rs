@@ -237,11 +237,9 @@ impl RapierWorld {
 
     /// Whether any part of the hand touches anything else.
     fn hand_touching(&self) -> bool {
-        self.hand_colliders.iter().any(|&c| {
-            self.world
-                .contact_pairs_with(c)
-                .any(Self::in_contact)
-        })
+        self.hand_colliders
+            .iter()
+            .any(|&c| self.world.contact_pairs_with(c).any(Self::in_contact))
     }
 
     /// The pads' contact normals (from the pad towards the body) with `body`.
@@ -297,11 +295,9 @@ impl RapierWorld {
             .bodies
             .get(self.base)
             .map_or(Vector::ZERO, |b| b.linvel());
-        let touching = self.pads.map(|pad| {
-            self.world
-                .contact_pairs_with(pad)
-                .any(Self::in_contact)
-        });
+        let touching = self
+            .pads
+            .map(|pad| self.world.contact_pairs_with(pad).any(Self::in_contact));
         for ((finger, sign), touching) in self.fingers.into_iter().zip([1.0, -1.0]).zip(touching) {
             if let Some(b) = self.world.bodies.get_mut(finger) {
                 let inward = *b.rotation() * Vector::new(-sign, 0.0, 0.0);
