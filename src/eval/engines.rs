@@ -28,7 +28,7 @@ pub enum Engine {
 /// Bootstrap resamples of the kappa interval.
 pub const BOOTSTRAP_RESAMPLES: usize = 1000;
 /// Seed of the bootstrap.
-pub const BOOTSTRAP_SEED: u64 = 0x6B61_7070_61;
+pub const BOOTSTRAP_SEED: u64 = 0x006B_6170_7061;
 
 /// How far the two engines agree over a run's hypotheses.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
