@@ -289,6 +289,36 @@ pub fn eval(
     crashes(&summary.crashed)
 }
 
+/// `replay`: one hypothesis of a scene's frame re-run in one engine or both.
+pub fn replay(
+    scene: &Path,
+    candidate: usize,
+    engine: crate::eval::engines::Engine,
+    kind: DetectorKind,
+    config: Option<&Path>,
+    out: &Path,
+) -> Result<()> {
+    let mut eval = detector_config(kind, config)?;
+    eval.engine = engine;
+    crate::eval::replay::replay(scene, candidate, &eval, out)
+}
+
+/// The run's configuration for `kind`, its detector's read from `config`.
+fn detector_config(kind: DetectorKind, config: Option<&Path>) -> Result<run::EvalConfig> {
+    let mut eval = run::EvalConfig {
+        method: kind,
+        ..Default::default()
+    };
+    match (kind, config) {
+        (DetectorKind::Edge, Some(path)) => eval.detector = DetectorConfig::from_file(path)?,
+        (DetectorKind::PasPlatt, Some(path)) => {
+            eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
+        }
+        (_, None) => {}
+    }
+    Ok(eval)
+}
+
 /// The suite, the run's configuration and the worker pool of `eval` and `clear`.
 fn run_setup(
     suite_path: &Path,
@@ -305,17 +335,7 @@ fn run_setup(
         )));
     }
     let suite = Suite::from_file(suite_path)?;
-    let mut eval = run::EvalConfig {
-        method: kind,
-        ..Default::default()
-    };
-    match (kind, config) {
-        (DetectorKind::Edge, Some(path)) => eval.detector = DetectorConfig::from_file(path)?,
-        (DetectorKind::PasPlatt, Some(path)) => {
-            eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
-        }
-        (_, None) => {}
-    }
+    let eval = detector_config(kind, config)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.unwrap_or(0))
         .build()

@@ -104,6 +104,26 @@ enum Command {
     /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
     /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
     Clear(RunArgs),
+    /// Re-run one hypothesis of a scene's frame in one engine or both: trajectories
+    /// (CSV), five rendered frames per engine and replay.json.
+    Replay {
+        /// A folder with the scene's scene.json (`edgegrasp scene --suite S --index N --out DIR`).
+        #[arg(long)]
+        scene: PathBuf,
+        /// The candidate id (candidates.csv's `candidate`).
+        #[arg(long)]
+        candidate: usize,
+        #[arg(long, value_enum, default_value = "both")]
+        engine: edgegrasp::eval::engines::Engine,
+        #[arg(long, value_enum, default_value = "edge")]
+        detector: edgegrasp::baselines::DetectorKind,
+        /// Configuration of that detector (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Stage ablation from a run's candidates.csv: precision and success@1 per stage combination.
     Ablate {
         /// An eval output folder.
@@ -270,6 +290,14 @@ fn run(cli: Cli) -> Result<()> {
         Command::Clear(a) => {
             commands::clear(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
         }
+        Command::Replay {
+            scene,
+            candidate,
+            engine,
+            detector,
+            config,
+            out,
+        } => commands::replay(&scene, candidate, engine, detector, config.as_deref(), &out),
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),

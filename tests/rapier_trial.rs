@@ -147,3 +147,83 @@ fn eval_with_both_engines_reports_their_agreement() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("MuJoCo against rapier3d"), "{report}");
 }
+
+#[test]
+fn replay_reproduces_evals_outcomes_and_writes_the_trajectories() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    run(&[
+        "eval",
+        "--suite",
+        suite,
+        "--out",
+        &p("run"),
+        "--engine",
+        "both",
+    ]);
+    let rows =
+        edgegrasp::eval::experiments::read_candidates(&dir.path().join("run/candidates.csv"))
+            .unwrap();
+    let row = rows
+        .iter()
+        .find(|r| r.scene == 1)
+        .expect("a hypothesis in scene 1");
+    run(&[
+        "scene",
+        "--suite",
+        suite,
+        "--index",
+        "1",
+        "--out",
+        &p("scene"),
+    ]);
+    let candidate = row.candidate.to_string();
+    run(&[
+        "replay",
+        "--scene",
+        &p("scene"),
+        "--candidate",
+        &candidate,
+        "--out",
+        &p("replay"),
+    ]);
+    let replay: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("replay/replay.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(replay["mujoco"]["outcome"], row.outcome.as_str());
+    assert_eq!(
+        replay["rapier"]["outcome"],
+        row.outcome_rapier.unwrap().as_str()
+    );
+    for engine in ["mujoco", "rapier"] {
+        let csv =
+            std::fs::read_to_string(dir.path().join(format!("replay/trajectory_{engine}.csv")))
+                .unwrap();
+        assert!(csv.lines().any(|l| l.contains(",gripper_finger_plus,")));
+        assert!(csv.lines().any(|l| l.contains(",obj_0,")));
+    }
+    // A candidate the frame does not have: exit 2, naming the scene file.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args([
+            "replay",
+            "--scene",
+            &p("scene"),
+            "--candidate",
+            "99999",
+            "--out",
+            &p("bad"),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("scene.json"));
+}

@@ -178,8 +178,8 @@ pub fn report_md(s: &EnginesSummary, rows: &[CandidateRow]) -> String {
         })
         .collect();
     md.push_str(&format!(
-        "\n{} hypotheses succeed in one engine only (replay one with \
-         `edgegrasp replay --suite S --scene N --candidate C --engine both --out DIR`):\n\n\
+        "\n{} hypotheses succeed in one engine only (to look at one: `edgegrasp scene --suite S \
+         --index SCENE --out D`, then `edgegrasp replay --scene D --candidate C --out R`):\n\n\
          | scene | candidate | object | MuJoCo | rapier3d |\n|---|---|---|---|---|\n",
         disagree.len()
     ));

@@ -14,6 +14,7 @@ pub mod label;
 pub mod metrics;
 pub mod nightly;
 pub mod plots;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod rundir;

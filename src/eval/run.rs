@@ -156,7 +156,7 @@ pub fn detect(
 
 /// The body under a hypothesis's centre pixel in the true segmentation
 /// ("world" for the table and the background).
-fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
+pub fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
     let frame = &view.clean.frame;
     let (w, h) = (frame.width() as i64, frame.height() as i64);
     let (u, v) = (c.pixel[0].round() as i64, c.pixel[1].round() as i64);

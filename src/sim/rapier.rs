@@ -36,7 +36,7 @@
 //!
 //! Same world, grasp and settings: same outcome (one thread, fixed order).
 
-use super::trial::{Grasp, Outcome, TrialConfig, TrialResult};
+use super::trial::{Grasp, Outcome, Recorder, Trajectory, TrialConfig, TrialResult};
 use crate::error::{Error, Result};
 use crate::geometry::collision::{Primitive, to_pose};
 use crate::gripper::GripperModel;
@@ -116,6 +116,9 @@ pub struct RapierWorld {
     hand: GripperModel,
     /// Whether the fingers are closing (driven each step).
     closing: bool,
+    /// Simulated time since the trial began (s), and the poses sampled along it.
+    time: f64,
+    recorder: Option<Recorder>,
 }
 
 impl RapierWorld {
@@ -216,6 +219,8 @@ impl RapierWorld {
             hand_colliders: vec![palm, pads[0], pads[1]],
             hand: hand.clone(),
             closing: false,
+            time: 0.0,
+            recorder: None,
         }
     }
 
@@ -225,7 +230,31 @@ impl RapierWorld {
             self.drive_fingers();
         }
         self.world.step();
+        self.time += DT;
+        if let Some(mut r) = self.recorder.take() {
+            r.offer(self.time, || self.poses());
+            self.recorder = Some(r);
+        }
         self.world.quarantine().is_empty()
+    }
+
+    /// Every object's pose and the hand's (`gripper_base`, `gripper_finger_plus`, `gripper_finger_minus`).
+    fn poses(&self) -> Vec<(String, [f64; 3], [f64; 4])> {
+        let named = [
+            ("gripper_base", self.base),
+            ("gripper_finger_plus", self.fingers[0]),
+            ("gripper_finger_minus", self.fingers[1]),
+        ];
+        self.bodies
+            .iter()
+            .map(|(n, h, _)| (n.as_str(), *h))
+            .chain(named)
+            .filter_map(|(n, h)| {
+                let b = self.world.bodies.get(h)?;
+                let (p, q) = (b.translation(), *b.rotation());
+                Some((n.to_string(), [p.x, p.y, p.z], [q.w, q.x, q.y, q.z]))
+            })
+            .collect()
     }
 
     /// Whether two colliders' contact points reach zero distance.
@@ -311,6 +340,14 @@ impl RapierWorld {
                 b.add_force(inward * push, true);
             }
         }
+    }
+
+    /// The poses sampled along the trial (empty unless recorded).
+    pub fn trajectory(&self) -> Trajectory {
+        self.recorder
+            .as_ref()
+            .map(|r| r.trajectory.clone())
+            .unwrap_or_default()
     }
 
     /// A named body's position (world, m).
@@ -435,6 +472,19 @@ pub fn run_trial(
     target: &str,
     config: &TrialConfig,
 ) -> Result<(TrialResult, RapierWorld)> {
+    run_trial_recorded(spec, hand, grasp, target, config, None)
+}
+
+/// [`run_trial`], sampling every body's pose every `record_every_s` seconds
+/// when given (the trajectory is then in [`RapierWorld::trajectory`]).
+pub fn run_trial_recorded(
+    spec: &WorldSpec,
+    hand: &GripperModel,
+    grasp: &Grasp,
+    target: &str,
+    config: &TrialConfig,
+    record_every_s: Option<f64>,
+) -> Result<(TrialResult, RapierWorld)> {
     let pose = grasp.hand_pose(hand.finger_length).ok_or_else(|| {
         Error::Usage("degenerate grasp: zero approach, or closing axis along it".into())
     })?;
@@ -445,6 +495,7 @@ pub fn run_trial(
     );
     let open = grasp.opening.clamp(0.0, hand.max_opening) / 2.0;
     let mut w = RapierWorld::new(spec, hand, &start, open);
+    w.recorder = record_every_s.map(Recorder::new);
     let target_body = w.bodies.iter().find(|(n, _, _)| n == target).map(|b| b.1);
     let mut time = 0.0;
     let outcome = (|| -> std::result::Result<Outcome, Outcome> {

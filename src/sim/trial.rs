@@ -199,6 +199,43 @@ impl Hand {
     }
 }
 
+/// Poses along a trial, sampled at a fixed interval: for `edgegrasp replay`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// (time since the trial began (s), [(body name, position, quaternion w x y z)]).
+    /// The hand's bodies are `gripper_base`, `gripper_finger_plus` and `gripper_finger_minus`.
+    pub samples: Vec<(f64, Vec<(String, [f64; 3], [f64; 4])>)>,
+}
+
+/// A trajectory in the making: the interval and the last sample's time.
+pub(crate) struct Recorder {
+    pub every_s: f64,
+    pub next_s: f64,
+    pub trajectory: Trajectory,
+}
+
+impl Recorder {
+    pub(crate) fn new(every_s: f64) -> Recorder {
+        Recorder {
+            every_s,
+            next_s: 0.0,
+            trajectory: Trajectory::default(),
+        }
+    }
+
+    /// Takes a sample when one is due at time `t`.
+    pub(crate) fn offer(
+        &mut self,
+        t: f64,
+        poses: impl FnOnce() -> Vec<(String, [f64; 3], [f64; 4])>,
+    ) {
+        if t + 1e-9 >= self.next_s {
+            self.trajectory.samples.push((t, poses()));
+            self.next_s = t + self.every_s;
+        }
+    }
+}
+
 /// One trial in progress: the hand, the target, and the bodies whose rise is measured.
 struct Trial<'c> {
     hand: Hand,
@@ -208,6 +245,7 @@ struct Trial<'c> {
     t0: f64,
     dt: f64,
     config: &'c TrialConfig,
+    recorder: Option<std::cell::RefCell<Recorder>>,
 }
 
 /// A phase either hands over to the next or ends the trial with an outcome.
@@ -215,7 +253,31 @@ type Phase<T> = std::result::Result<T, Outcome>;
 
 impl Trial<'_> {
     fn step(&self, data: &mut Data<'_>) -> Phase<()> {
-        data.step().map_err(|_| Outcome::Unstable)
+        data.step().map_err(|_| Outcome::Unstable)?;
+        if let Some(r) = &self.recorder {
+            let model = data.model();
+            let named = [
+                "gripper_base",
+                "gripper_finger_plus",
+                "gripper_finger_minus",
+            ]
+            .iter()
+            .filter_map(|n| model.id(ObjectKind::Body, n));
+            let bodies: Vec<usize> = self.bodies.iter().map(|b| b.0).chain(named).collect();
+            r.borrow_mut().offer(data.time() - self.t0, || {
+                bodies
+                    .iter()
+                    .map(|&b| {
+                        (
+                            model.name(ObjectKind::Body, b).unwrap_or_default(),
+                            data.body_pos(b),
+                            data.body_quat(b),
+                        )
+                    })
+                    .collect()
+            });
+        }
+        Ok(())
     }
 
     /// The open hand teleported to the pre-grasp pose must touch nothing.
@@ -361,6 +423,18 @@ pub fn run_trial(
     target: &str,
     config: &TrialConfig,
 ) -> Result<TrialResult> {
+    run_trial_recorded(data, hand_model, grasp, target, config, None).map(|(r, _)| r)
+}
+
+/// [`run_trial`], sampling every body's pose every `record_every_s` seconds when given.
+pub fn run_trial_recorded(
+    data: &mut Data<'_>,
+    hand_model: &GripperModel,
+    grasp: &Grasp,
+    target: &str,
+    config: &TrialConfig,
+    record_every_s: Option<f64>,
+) -> Result<(TrialResult, Trajectory)> {
     let model = data.model();
     let hand = Hand::find(model)?;
     let target_body = model
@@ -387,6 +461,7 @@ pub fn run_trial(
         t0: data.time(),
         dt: model.timestep(),
         config,
+        recorder: record_every_s.map(|e| std::cell::RefCell::new(Recorder::new(e))),
     };
     let mut phases = || -> Phase<Outcome> {
         let opening = grasp.opening.clamp(0.0, hand_model.max_opening);
@@ -397,10 +472,15 @@ pub fn run_trial(
         Ok(trial.judge(data, touched_target))
     };
     let outcome = phases().unwrap_or_else(|early| early);
-    Ok(TrialResult {
+    let result = TrialResult {
         outcome,
         lifted: trial.lifted(data),
         target_rise: trial.rise(data, target_body),
         simulated_s: data.time() - trial.t0,
-    })
+    };
+    let trajectory = trial
+        .recorder
+        .map(|r| r.into_inner().trajectory)
+        .unwrap_or_default();
+    Ok((result, trajectory))
 }
