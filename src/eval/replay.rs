@@ -39,7 +39,7 @@ fn trajectory_csv(t: &Trajectory) -> Result<Vec<u8>> {
 fn render_sample(
     model: &Model,
     renderer: &mut Renderer<'_>,
-    poses: &[(String, [f64; 3], [f64; 4])],
+    poses: &[crate::sim::trial::BodyPose],
 ) -> Result<Vec<u8>> {
     let mut data = Data::new(model)?;
     let pose_of = |name: &str| poses.iter().find(|(n, _, _)| n == name);

@@ -239,7 +239,7 @@ impl RapierWorld {
     }
 
     /// Every object's pose and the hand's (`gripper_base`, `gripper_finger_plus`, `gripper_finger_minus`).
-    fn poses(&self) -> Vec<(String, [f64; 3], [f64; 4])> {
+    fn poses(&self) -> Vec<BodyPose> {
         let named = [
             ("gripper_base", self.base),
             ("gripper_finger_plus", self.fingers[0]),

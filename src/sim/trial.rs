@@ -199,12 +199,15 @@ impl Hand {
     }
 }
 
+/// A body's pose at one instant: (body name, position (m), quaternion w x y z).
+pub type BodyPose = (String, [f64; 3], [f64; 4]);
+
 /// Poses along a trial, sampled at a fixed interval: for `edgegrasp replay`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trajectory {
     /// (time since the trial began (s), [(body name, position, quaternion w x y z)]).
     /// The hand's bodies are `gripper_base`, `gripper_finger_plus` and `gripper_finger_minus`.
-    pub samples: Vec<(f64, Vec<(String, [f64; 3], [f64; 4])>)>,
+    pub samples: Vec<(f64, Vec<BodyPose>)>,
 }
 
 /// A trajectory in the making: the interval and the last sample's time.
