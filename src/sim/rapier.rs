@@ -36,7 +36,7 @@
 //!
 //! Same world, grasp and settings: same outcome (one thread, fixed order).
 
-use super::trial::{Grasp, Outcome, Recorder, Trajectory, TrialConfig, TrialResult};
+use super::trial::{BodyPose, Grasp, Outcome, Recorder, Trajectory, TrialConfig, TrialResult};
 use crate::error::{Error, Result};
 use crate::geometry::collision::{Primitive, to_pose};
 use crate::gripper::GripperModel;
