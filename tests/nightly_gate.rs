@@ -23,8 +23,13 @@ fn nightly(
     if write {
         args.push("--write-baseline");
     }
+    edgegrasp(&args)
+}
+
+/// Runs the binary: (exit code, stdout, stderr).
+fn edgegrasp<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (i32, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(&args)
+        .args(args)
         .output()
         .unwrap();
     (
@@ -107,15 +112,7 @@ fn nightly_with_clear(
     if write {
         args.push("--write-baseline".into());
     }
-    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(&args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    edgegrasp(&args)
 }
 
 #[test]

@@ -5,8 +5,7 @@
 //! applied, so a disagreement between the engines can be looked at.
 
 use super::engines::Engine;
-use super::grasp::grasp_from_handle;
-use super::run::{EvalConfig, detect, target_body};
+use super::run::{EvalConfig, detect, grasp_and_target};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::sim::mujoco::{Data, Model, ObjectKind, RenderOptions, Renderer};
@@ -89,13 +88,7 @@ pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Pat
         ));
     };
     let model = Model::from_xml_str(&scene.mjcf())?;
-    let world_from_camera = view
-        .clean
-        .frame
-        .world_from_camera
-        .expect("rendered frames know their pose");
-    let grasp = grasp_from_handle(c, &world_from_camera, &scene.gripper);
-    let target = target_body(&view, &model, c);
+    let (grasp, target) = grasp_and_target(&scene, &view, &model, c);
     let mut runs = Vec::new();
     if config.engine != Engine::Rapier {
         let mut data = Data::new(&model)?;

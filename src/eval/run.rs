@@ -154,9 +154,27 @@ pub fn detect(
     }
 }
 
+/// A hypothesis as the world-frame grasp, and the body it is aimed at.
+pub fn grasp_and_target(
+    scene: &Scene,
+    view: &SceneView,
+    model: &Model,
+    c: &Candidate,
+) -> (crate::sim::trial::Grasp, String) {
+    let world_from_camera = view
+        .clean
+        .frame
+        .world_from_camera
+        .expect("rendered frames know their pose");
+    (
+        grasp_from_handle(c, &world_from_camera, &scene.gripper),
+        target_body(view, model, c),
+    )
+}
+
 /// The body under a hypothesis's centre pixel in the true segmentation
 /// ("world" for the table and the background).
-pub fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
+fn target_body(view: &SceneView, model: &Model, c: &Candidate) -> String {
     let frame = &view.clean.frame;
     let (w, h) = (frame.width() as i64, frame.height() as i64);
     let (u, v) = (c.pixel[0].round() as i64, c.pixel[1].round() as i64);
@@ -185,18 +203,12 @@ pub fn execute_in(
     data: &mut Data<'_>,
 ) -> Result<(CandidateRow, crate::sim::trial::TrialResult, Option<f64>)> {
     let model = data.model();
-    let target = target_body(view, model, c);
+    let (grasp, target) = grasp_and_target(scene, view, model, c);
     let object = scene
         .objects
         .iter()
         .find(|o| o.body == target)
         .map_or("table".into(), |o| o.def.name.clone());
-    let world_from_camera = view
-        .clean
-        .frame
-        .world_from_camera
-        .expect("rendered frames know their pose");
-    let grasp = grasp_from_handle(c, &world_from_camera, &scene.gripper);
     let lab = label(scene, &grasp, config.mu);
     let rapier = || {
         crate::sim::rapier::run_trial(
