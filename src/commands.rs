@@ -252,12 +252,13 @@ pub fn eval(
     config: Option<&Path>,
     jobs: Option<usize>,
     engine: crate::eval::engines::Engine,
+    shard: Option<run::Shard>,
 ) -> Result<()> {
     let (suite, mut eval, pool) = run_setup(suite_path, kind, config, jobs)?;
     eval.engine = engine;
     let mut dir = RunDir::begin(out)?;
     let t = std::time::Instant::now();
-    let evaluation = pool.install(|| run::evaluate(&suite, &eval))?;
+    let evaluation = pool.install(|| run::evaluate_shard(&suite, &eval, shard))?;
     for (name, bytes) in &evaluation.files {
         dir.write(name, bytes)?;
     }
@@ -287,6 +288,26 @@ pub fn eval(
     }
     print_files(&files);
     crashes(&summary.crashed)
+}
+
+/// `merge`: shard run folders into one run folder.
+pub fn merge(shards: &[std::path::PathBuf], out: &Path) -> Result<()> {
+    let t = std::time::Instant::now();
+    let merged = crate::eval::merge::merge(shards)?;
+    let mut dir = RunDir::begin(out)?;
+    for (name, bytes) in &merged.files {
+        dir.write(name, bytes)?;
+    }
+    let files = dir.publish()?;
+    crate::outln!(
+        "merged {} shards: {} scenes, {} candidates in {:.2} s",
+        shards.len(),
+        merged.summary.scenes,
+        merged.summary.candidates,
+        t.elapsed().as_secs_f64()
+    );
+    print_files(&files);
+    Ok(())
 }
 
 /// `replay`: one hypothesis of a scene's frame re-run in one engine or both.

@@ -27,6 +27,10 @@ struct EvalArgs {
     /// candidates.csv gains outcome_rapier and the report their agreement).
     #[arg(long, value_enum, default_value = "mujoco")]
     engine: edgegrasp::eval::engines::Engine,
+    /// Evaluate only shard K of N (scenes with index = K mod N), as K/N; auto/N takes K
+    /// from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX. `merge` puts shards together.
+    #[arg(long, value_parser = edgegrasp::eval::run::Shard::parse)]
+    shard: Option<edgegrasp::eval::run::Shard>,
 }
 
 /// What a run over a suite takes (`eval`, `clear`).
@@ -104,6 +108,16 @@ enum Command {
     /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
     /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
     Clear(RunArgs),
+    /// Put the shards of one run (eval --shard K/N) together into the run folder a
+    /// single eval would have written.
+    Merge {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shard run folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+    },
     /// Re-run one hypothesis of a scene's frame in one engine or both: trajectories
     /// (CSV), five rendered frames per engine and replay.json.
     Replay {
@@ -279,14 +293,20 @@ fn run(cli: Cli) -> Result<()> {
                 a.debug.as_deref(),
             )
         }
-        Command::Eval(EvalArgs { run: a, engine }) => commands::eval(
+        Command::Eval(EvalArgs {
+            run: a,
+            engine,
+            shard,
+        }) => commands::eval(
             &a.suite,
             &a.out,
             a.detector,
             a.config.as_deref(),
             a.jobs,
             engine,
+            shard,
         ),
+        Command::Merge { out, shards } => commands::merge(&shards, &out),
         Command::Clear(a) => {
             commands::clear(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
         }

@@ -11,6 +11,7 @@ pub mod engines;
 pub mod experiments;
 pub mod grasp;
 pub mod label;
+pub mod merge;
 pub mod metrics;
 pub mod nightly;
 pub mod plots;

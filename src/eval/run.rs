@@ -7,7 +7,7 @@
 use super::engines::Engine;
 use super::grasp::grasp_from_handle;
 use super::label::label;
-use super::summary::{CandidateRow, Crash, SceneRecord, Summary, summarize};
+use super::summary::{CandidateRow, Crash, SceneRecord, Summary};
 use crate::baselines::DetectorKind;
 use crate::baselines::pas_platt::{PasPlatt, PasPlattConfig};
 use crate::detector::{Candidate, Detector, DetectorConfig};
@@ -120,6 +120,9 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     Ok(SceneResult {
         record: SceneRecord {
             index,
+            single: suite
+                .group_of(index)
+                .is_some_and(|(g, _)| g.mode == crate::scene::Mode::Single),
             objects: scene.objects.iter().map(|o| o.def.name.clone()).collect(),
             rows,
             render_ms,
@@ -281,14 +284,77 @@ pub struct Evaluation {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
-/// Evaluates every scene of a suite in parallel on rayon's pool (each worker
-/// builds its own MuJoCo model, data and GL context per scene), with a
-/// progress bar. Returns the files of the run folder: `candidates.csv`,
-/// `summary.json`, `report.md`, `plots/stages.png`, `plots/outcomes.png` and
-/// `scenes/scene_N_{color,overlay}.png` of the first scenes.
+/// One shard of a run: the scenes whose index is `index` modulo `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// `K/N`, or `auto/N` with K from `SLURM_ARRAY_TASK_ID` or
+    /// `JOB_COMPLETION_INDEX` (Slurm job arrays, Kubernetes Indexed Jobs).
+    pub fn parse(text: &str) -> std::result::Result<Shard, String> {
+        let bad = || format!("--shard must be K/N or auto/N with 0 <= K < N, got '{text}'");
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        let index: usize = if k.trim() == "auto" {
+            let var = ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"]
+                .iter()
+                .find_map(|v| std::env::var(v).ok())
+                .ok_or("--shard auto/N needs SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX set")?;
+            var.trim().parse().map_err(|_| {
+                format!("--shard auto: the task index '{var}' is not a whole number")
+            })?
+        } else {
+            k.trim().parse().map_err(|_| bad())?
+        };
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    pub fn holds(&self, scene: usize) -> bool {
+        scene % self.count == self.index
+    }
+}
+
+/// What a run's files are computed from: what ran, and every scene's record.
+pub struct RunRecords {
+    pub suite: String,
+    pub suite_sha256: String,
+    pub detector: DetectorKind,
+    pub detector_config_sha256: String,
+    pub engine: Engine,
+    pub shard: Option<Shard>,
+    /// By scene index.
+    pub records: Vec<SceneRecord>,
+    pub crashed: Vec<Crash>,
+    /// (file name, PNG) of the pictured scenes.
+    pub pictures: Vec<(String, Vec<u8>)>,
+}
+
+/// Evaluates every scene of a suite (of `shard`, when given) in parallel on
+/// rayon's pool (each worker builds its own MuJoCo model, data and GL context
+/// per scene), with a progress bar, and returns the files of the run folder
+/// ([`run_files`]).
 pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
+    evaluate_shard(suite, config, None)
+}
+
+/// [`evaluate`] of one shard's scenes.
+pub fn evaluate_shard(
+    suite: &Suite,
+    config: &EvalConfig,
+    shard: Option<Shard>,
+) -> Result<Evaluation> {
     use rayon::prelude::*;
-    let bar = indicatif::ProgressBar::new(suite.len() as u64);
+    let indices: Vec<usize> = (0..suite.len())
+        .filter(|&i| shard.is_none_or(|s| s.holds(i)))
+        .collect();
+    let bar = indicatif::ProgressBar::new(indices.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{msg} [{bar:30}] {pos}/{len} scenes, {elapsed} elapsed, ETA {eta}",
@@ -296,7 +362,7 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         .expect("a valid template"),
     );
     bar.set_message(format!("eval {}", suite.name));
-    let outcomes: Vec<(usize, Result<SceneResult>)> = (0..suite.len())
+    let outcomes: Vec<(usize, Result<SceneResult>)> = indices
         .into_par_iter()
         .map(|i| {
             let r = evaluate_scene(suite, i, config);
@@ -318,7 +384,32 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
         }
     }
     results.sort_by_key(|s| s.record.index);
-    let records: Vec<SceneRecord> = results.iter().map(|s| s.record.clone()).collect();
+    let mut pictures = Vec::new();
+    let mut records = Vec::new();
+    for s in results {
+        pictures.extend(s.pictures);
+        records.push(s.record);
+    }
+    run_files(RunRecords {
+        suite: suite.name.clone(),
+        suite_sha256: suite.sha256.clone(),
+        detector: config.method,
+        detector_config_sha256: config.detector_config_sha256(),
+        engine: config.engine,
+        shard,
+        records,
+        crashed,
+        pictures,
+    })
+}
+
+/// The files of a run folder: `candidates.csv`, `summary.json`,
+/// `report.md`, `plots/stages.png`, `plots/outcomes.png`,
+/// `plots/depth_width.png` and `scenes/scene_N_{color,overlay}.png` of the
+/// first scenes; a shard's also `scenes.jsonl`, every scene's record (what
+/// `merge` puts together).
+pub fn run_files(run: RunRecords) -> Result<Evaluation> {
+    let records = run.records;
     let all_rows: Vec<CandidateRow> = records
         .iter()
         .flat_map(|s| s.rows.iter().cloned())
@@ -331,10 +422,12 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
     let csv = csv
         .into_inner()
         .map_err(|e| Error::Output(format!("CSV: {e}")))?;
-    let mut summary = summarize(suite, &records, crashed);
-    summary.detector = config.method;
-    summary.detector_config_sha256 = config.detector_config_sha256();
-    summary.engine = config.engine;
+    let mut summary =
+        super::summary::summarize_as(&run.suite, &run.suite_sha256, &records, run.crashed);
+    summary.detector = run.detector;
+    summary.detector_config_sha256 = run.detector_config_sha256;
+    summary.engine = run.engine;
+    summary.shard = run.shard;
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     json.push(b'\n');
     let mut files = vec![
@@ -363,12 +456,21 @@ pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
             super::plots::depth_width_plot(&all_rows)?,
         ),
     ];
-    for s in results {
-        files.extend(
-            s.pictures
-                .into_iter()
-                .map(|(n, png)| (format!("scenes/{n}"), png)),
-        );
+    if run.shard.is_some() {
+        let mut lines = Vec::new();
+        for r in &records {
+            lines.extend(serde_json::to_vec(r).expect("records serialise"));
+            lines.push(b'\n');
+        }
+        files.push((SCENE_RECORDS.to_string(), lines));
     }
+    files.extend(
+        run.pictures
+            .into_iter()
+            .map(|(n, png)| (format!("scenes/{n}"), png)),
+    );
     Ok(Evaluation { summary, files })
 }
+
+/// A shard's per-scene records, one JSON object a line.
+pub const SCENE_RECORDS: &str = "scenes.jsonl";

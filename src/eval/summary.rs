@@ -98,9 +98,12 @@ impl CandidateRow {
 }
 
 /// What one scene measured: its rows and wall timings.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SceneRecord {
     pub index: usize,
+    /// A single-object scene (the per-object table counts it).
+    pub single: bool,
     /// The objects on the table (their definitions' names).
     pub objects: Vec<String>,
     pub rows: Vec<CandidateRow>,
@@ -170,6 +173,9 @@ pub struct Summary {
     pub engine: super::engines::Engine,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub engines: Option<super::engines::EnginesSummary>,
+    /// Set on a shard's run (`eval --shard K/N`): which scenes it holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<super::run::Shard>,
 }
 
 fn rate(rows: &[&CandidateRow], pick: impl Fn(&CandidateRow) -> bool) -> Rate {
@@ -209,6 +215,16 @@ fn precision(rows: &[&CandidateRow]) -> BTreeMap<String, Rate> {
 
 /// The summary of a run, from its rows (and the scenes' timings).
 pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) -> Summary {
+    summarize_as(&suite.name, &suite.sha256, results, crashed)
+}
+
+/// [`summarize`] for the suite of that name and content hash.
+pub fn summarize_as(
+    suite: &str,
+    suite_sha256: &str,
+    results: &[SceneRecord],
+    crashed: Vec<Crash>,
+) -> Summary {
     let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
     let all: Vec<&SceneRecord> = results.iter().collect();
     let frames = results.len();
@@ -223,14 +239,7 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
     for r in &rows {
         *outcomes.entry(r.outcome.as_str().to_string()).or_insert(0) += 1;
     }
-    let single: Vec<&SceneRecord> = results
-        .iter()
-        .filter(|s| {
-            suite
-                .group_of(s.index)
-                .is_some_and(|(g, _)| g.mode == crate::scene::Mode::Single)
-        })
-        .collect();
+    let single: Vec<&SceneRecord> = results.iter().filter(|s| s.single).collect();
     let mut per_object = BTreeMap::new();
     let objects: std::collections::BTreeSet<&str> = single
         .iter()
@@ -281,8 +290,8 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
     }
     let drifts: Vec<f64> = results.iter().filter_map(|s| s.rapier_drift_m).collect();
     Summary {
-        suite: suite.name.clone(),
-        suite_sha256: suite.sha256.clone(),
+        suite: suite.to_string(),
+        suite_sha256: suite_sha256.to_string(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         detector: Default::default(),
         detector_config_sha256: String::new(),
@@ -302,6 +311,7 @@ pub fn summarize(suite: &Suite, results: &[SceneRecord], crashed: Vec<Crash>) ->
         timing_ms,
         engine: Default::default(),
         engines: super::engines::summarize(&rows, &drifts),
+        shard: None,
     }
 }
 
@@ -350,6 +360,7 @@ mod tests {
 
     fn scene(index: usize, object: &str, rows: Vec<CandidateRow>) -> SceneRecord {
         SceneRecord {
+            single: true,
             rapier_trial_wall_ms: Vec::new(),
             rapier_drift_m: None,
             index,

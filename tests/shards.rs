@@ -1,0 +1,122 @@
+//! Sharded runs: three shards of the smoke suite merge into the run a single
+//! `eval` writes; `merge` refuses shards that are not one run, or do not
+//! cover it exactly once.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn edgegrasp(args: &[&str]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+fn eval(suite: &Path, out: &Path, shard: Option<&str>) {
+    let mut args = vec![
+        "eval",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    if let Some(s) = shard {
+        args.extend(["--shard", s]);
+    }
+    let (code, err) = edgegrasp(&args);
+    assert_eq!(code, 0, "{err}");
+}
+
+fn merge(out: &Path, shards: &[&PathBuf]) -> (i32, String) {
+    let mut args = vec!["merge", "--out", out.to_str().unwrap()];
+    args.extend(shards.iter().map(|s| s.to_str().unwrap()));
+    edgegrasp(&args)
+}
+
+fn summary_without_timings(run: &Path) -> serde_json::Value {
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    s.as_object_mut().unwrap().remove("timing_ms");
+    s
+}
+
+/// Rewrites a run's summary.json with `edit` and its manifest entry to match.
+fn tamper(run: &Path, edit: impl Fn(&mut serde_json::Value)) {
+    use sha2::Digest;
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    edit(&mut s);
+    let bytes = serde_json::to_vec_pretty(&s).unwrap();
+    std::fs::write(run.join("summary.json"), &bytes).unwrap();
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    for f in m["files"].as_array_mut().unwrap() {
+        if f["path"] == "summary.json" {
+            f["bytes"] = bytes.len().into();
+            f["sha256"] = format!("{:x}", sha2::Sha256::digest(&bytes)).into();
+        }
+    }
+    std::fs::write(run.join("manifest.json"), serde_json::to_vec(&m).unwrap()).unwrap();
+}
+
+#[test]
+fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/smoke.toml");
+    let single = dir.path().join("single");
+    eval(&suite, &single, None);
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|k| dir.path().join(format!("shard{k}")))
+        .collect();
+    for (k, s) in shards.iter().enumerate() {
+        eval(&suite, s, Some(&format!("{k}/3")));
+    }
+    let merged = dir.path().join("merged");
+    let (code, err) = merge(&merged, &[&shards[2], &shards[0], &shards[1]]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read(single.join("candidates.csv")).unwrap(),
+        std::fs::read(merged.join("candidates.csv")).unwrap()
+    );
+    assert_eq!(
+        summary_without_timings(&single),
+        summary_without_timings(&merged)
+    );
+    // Each shard holds its own scenes only.
+    let held = |s: &Path| summary_without_timings(s)["scenes"].as_u64().unwrap();
+    assert_eq!(shards.iter().map(|s| held(s)).sum::<u64>(), 3);
+
+    let refused = |shards: &[&PathBuf], why: &str| {
+        let (code, err) = merge(&dir.path().join("refused"), shards);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(why), "expected '{why}' in: {err}");
+        assert!(!dir.path().join("refused").exists());
+    };
+    refused(&[&shards[0], &shards[1]], "shards missing: 2/3");
+    refused(
+        &[&shards[0], &shards[1], &shards[1], &shards[2]],
+        "given twice",
+    );
+    // A shard of other suite content (the same suite name, one more comment line).
+    let other = dir.path().join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&suite).unwrap() + "# changed\n",
+    )
+    .unwrap();
+    let foreign = dir.path().join("foreign1");
+    eval(&other, &foreign, Some("1/3"));
+    refused(&[&shards[0], &foreign, &shards[2]], "suite content differs");
+    // A shard written by another edgegrasp version.
+    tamper(&shards[1], |s| s["version"] = "0.0.1".into());
+    refused(
+        &[&shards[0], &shards[1], &shards[2]],
+        "binary version differs",
+    );
+    // A run that is no shard.
+    refused(&[&single], "not a shard");
+}
