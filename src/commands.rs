@@ -253,16 +253,39 @@ pub fn eval(
     jobs: Option<usize>,
     engine: crate::eval::engines::Engine,
     shard: Option<run::Shard>,
+    resume: bool,
 ) -> Result<()> {
+    use crate::eval::checkpoint::{Checkpoint, RunKey};
     let (suite, mut eval, pool) = run_setup(suite_path, kind, config, jobs)?;
     eval.engine = engine;
     let mut dir = RunDir::begin(out)?;
+    let key = RunKey {
+        suite_sha256: suite.sha256.clone(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        config_sha256: crate::files::sha256_hex(
+            &serde_json::to_vec(&eval).expect("configurations serialise"),
+        ),
+        shard,
+    };
+    let (checkpoint, done) = Checkpoint::open(dir.checkpoint_dir(), &key, resume)?;
+    if resume {
+        let total = (0..suite.len())
+            .filter(|&i| shard.is_none_or(|s| s.holds(i)))
+            .count();
+        crate::outln!(
+            "resuming: {} of {total} scenes finished before, running {}",
+            done.len(),
+            total - done.len()
+        );
+    }
     let t = std::time::Instant::now();
-    let evaluation = pool.install(|| run::evaluate_shard(&suite, &eval, shard))?;
+    let evaluation =
+        pool.install(|| run::evaluate_resumable(&suite, &eval, shard, Some(&checkpoint), done))?;
     for (name, bytes) in &evaluation.files {
         dir.write(name, bytes)?;
     }
     let files = dir.publish()?;
+    checkpoint.finish();
     let summary = &evaluation.summary;
     crate::outln!(
         "{} scenes, {} candidates in {:.1} s",

@@ -31,6 +31,10 @@ struct EvalArgs {
     /// from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX. `merge` puts shards together.
     #[arg(long, value_parser = edgegrasp::eval::run::Shard::parse)]
     shard: Option<edgegrasp::eval::run::Shard>,
+    /// After a killed run into the same --out: run only the scenes it had not
+    /// finished (kept in .OUT.checkpoint beside it) and write the same files.
+    #[arg(long)]
+    resume: bool,
 }
 
 /// What a run over a suite takes (`eval`, `clear`).
@@ -297,6 +301,7 @@ fn run(cli: Cli) -> Result<()> {
             run: a,
             engine,
             shard,
+            resume,
         }) => commands::eval(
             &a.suite,
             &a.out,
@@ -305,6 +310,7 @@ fn run(cli: Cli) -> Result<()> {
             a.jobs,
             engine,
             shard,
+            resume,
         ),
         Command::Merge { out, shards } => commands::merge(&shards, &out),
         Command::Clear(a) => {

@@ -120,3 +120,66 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
     // A run that is no shard.
     refused(&[&single], "not a shard");
 }
+
+#[test]
+fn a_killed_run_resumes_with_only_its_unfinished_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/smoke.toml");
+    let whole = dir.path().join("whole");
+    eval(&suite, &whole, None);
+    let run = dir.path().join("run");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "eval".to_string(),
+            "--suite".into(),
+            suite.to_str().unwrap().into(),
+            "--out".into(),
+            run.to_str().unwrap().into(),
+            "--jobs".into(),
+            "1".into(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    // Killed (the fault-injection exit) once one scene is checkpointed.
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(args(&[]))
+        .env("EDGEGRASP_TEST_ABORT_AFTER_SCENES", "1")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(9));
+    assert!(!run.exists(), "a killed run published a folder");
+    // Resuming with another configuration is refused.
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(args(&["--resume", "--engine", "both"]))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another run"));
+    // The refusal left the checkpoint as it was: the same run resumes.
+    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
+        .args(args(&["--resume"]))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("resuming: 1 of 3 scenes finished before, running 2"),
+        "{out}"
+    );
+    assert_eq!(
+        std::fs::read(whole.join("candidates.csv")).unwrap(),
+        std::fs::read(run.join("candidates.csv")).unwrap()
+    );
+    assert_eq!(
+        summary_without_timings(&whole),
+        summary_without_timings(&run)
+    );
+    let leftovers: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("checkpoint") || n.contains("staging"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}

@@ -5,6 +5,7 @@
 //! clutter removal (`clear`: rounds of grasps on a world that carries over),
 //! rates with intervals (`metrics`) and run folders (`rundir`).
 
+pub mod checkpoint;
 pub mod clear;
 pub mod compare;
 pub mod engines;

@@ -350,10 +350,29 @@ pub fn evaluate_shard(
     config: &EvalConfig,
     shard: Option<Shard>,
 ) -> Result<Evaluation> {
+    evaluate_resumable(
+        suite,
+        config,
+        shard,
+        None,
+        std::collections::BTreeMap::new(),
+    )
+}
+
+/// [`evaluate_shard`], keeping each finished scene in `checkpoint` and
+/// taking the scenes in `done` (a resumed run's) as they are.
+pub fn evaluate_resumable(
+    suite: &Suite,
+    config: &EvalConfig,
+    shard: Option<Shard>,
+    checkpoint: Option<&super::checkpoint::Checkpoint>,
+    mut done: std::collections::BTreeMap<usize, SceneResult>,
+) -> Result<Evaluation> {
     use rayon::prelude::*;
     let indices: Vec<usize> = (0..suite.len())
-        .filter(|&i| shard.is_none_or(|s| s.holds(i)))
+        .filter(|&i| shard.is_none_or(|s| s.holds(i)) && !done.contains_key(&i))
         .collect();
+    let finished = std::sync::atomic::AtomicUsize::new(0);
     let bar = indicatif::ProgressBar::new(indices.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -365,13 +384,19 @@ pub fn evaluate_shard(
     let outcomes: Vec<(usize, Result<SceneResult>)> = indices
         .into_par_iter()
         .map(|i| {
-            let r = evaluate_scene(suite, i, config);
+            let r = evaluate_scene(suite, i, config).and_then(|s| {
+                if let Some(c) = checkpoint {
+                    let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                    c.save(&s, n)?;
+                }
+                Ok(s)
+            });
             bar.inc(1);
             (i, r)
         })
         .collect();
     bar.finish_and_clear();
-    let mut results = Vec::new();
+    let mut results: Vec<SceneResult> = std::mem::take(&mut done).into_values().collect();
     let mut crashed = Vec::new();
     for (scene, r) in outcomes {
         match r {

@@ -78,6 +78,17 @@ fn remove_leftovers(parent: &Path, name: &str) {
 }
 
 impl RunDir {
+    /// Where a run into `out` keeps its finished scenes until it publishes
+    /// (`.NAME.checkpoint` beside it, under the same lock): what `--resume`
+    /// picks up after a kill.
+    pub fn checkpoint_dir(&self) -> PathBuf {
+        let name = self
+            .out
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        self.out.with_file_name(format!(".{name}.checkpoint"))
+    }
+
     /// Locks `out`, checks that it can be written, and starts an empty
     /// staging folder beside it. `out` must be absent, empty, or an earlier
     /// run (it has a manifest), so that no user folder is ever replaced.
