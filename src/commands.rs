@@ -251,11 +251,14 @@ pub fn eval(
     kind: DetectorKind,
     config: Option<&Path>,
     jobs: Option<usize>,
-    engine: crate::eval::engines::Engine,
-    shard: Option<run::Shard>,
-    resume: bool,
+    options: EvalOptions,
 ) -> Result<()> {
     use crate::eval::checkpoint::{Checkpoint, RunKey};
+    let EvalOptions {
+        engine,
+        shard,
+        resume,
+    } = options;
     let (suite, mut eval, pool) = run_setup(suite_path, kind, config, jobs)?;
     eval.engine = engine;
     let mut dir = RunDir::begin(out)?;
@@ -361,6 +364,16 @@ fn detector_config(kind: DetectorKind, config: Option<&Path>) -> Result<run::Eva
         (_, None) => {}
     }
     Ok(eval)
+}
+
+/// What `eval` takes beyond a run over a suite.
+pub struct EvalOptions {
+    /// The engine(s) of the trials.
+    pub engine: crate::eval::engines::Engine,
+    /// Only this shard's scenes.
+    pub shard: Option<run::Shard>,
+    /// Resume a killed run into the same folder.
+    pub resume: bool,
 }
 
 /// The suite, the run's configuration and the worker pool of `eval` and `clear`.

@@ -308,9 +308,11 @@ fn run(cli: Cli) -> Result<()> {
             a.detector,
             a.config.as_deref(),
             a.jobs,
-            engine,
-            shard,
-            resume,
+            commands::EvalOptions {
+                engine,
+                shard,
+                resume,
+            },
         ),
         Command::Merge { out, shards } => commands::merge(&shards, &out),
         Command::Clear(a) => {
