@@ -424,14 +424,7 @@ pub struct Clearing {
 /// Plays every round of a suite in parallel on rayon's pool, with a progress bar.
 pub fn clear(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> Result<Clearing> {
     use rayon::prelude::*;
-    let bar = indicatif::ProgressBar::new(suite.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:30}] {pos}/{len} rounds, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("a valid template"),
-    );
-    bar.set_message(format!("clear {}", suite.name));
+    let bar = super::run::progress_bar(suite.len(), "rounds", format!("clear {}", suite.name));
     // The world carries over from MuJoCo's state: MuJoCo runs the trials.
     let config = &EvalConfig {
         engine: super::engines::Engine::Mujoco,

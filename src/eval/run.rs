@@ -284,6 +284,19 @@ pub struct Evaluation {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
+/// A progress bar over `len` items of `unit`, labelled `message`.
+pub fn progress_bar(len: usize, unit: &str, message: String) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, ETA {{eta}}"
+        ))
+        .expect("a valid template"),
+    );
+    bar.set_message(message);
+    bar
+}
+
 /// One shard of a run: the scenes whose index is `index` modulo `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -373,14 +386,7 @@ pub fn evaluate_resumable(
         .filter(|&i| shard.is_none_or(|s| s.holds(i)) && !done.contains_key(&i))
         .collect();
     let finished = std::sync::atomic::AtomicUsize::new(0);
-    let bar = indicatif::ProgressBar::new(indices.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:30}] {pos}/{len} scenes, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("a valid template"),
-    );
-    bar.set_message(format!("eval {}", suite.name));
+    let bar = progress_bar(indices.len(), "scenes", format!("eval {}", suite.name));
     let outcomes: Vec<(usize, Result<SceneResult>)> = indices
         .into_par_iter()
         .map(|i| {
