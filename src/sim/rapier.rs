@@ -15,12 +15,15 @@
 //! moving centimetres a step pass through a thin object. A velocity motor
 //! does not serve: rapier's motor impulse is what reaches the target
 //! speed, not the force limit, so a blocked finger pressed with a tenth of
-//! it; and rapier 0.36's default solver ignores linear damping.) The
-//! hand's colliders do not collide with one another.
+//! it; and linear damping on the jointed fingers, tried to cap their
+//! speed, had no effect.) The hand's colliders do not collide with one
+//! another.
 //!
 //! Settings, each chosen for a reason:
 //! - `DT` 2 ms, MuJoCo's timestep; `SOLVER_ITERATIONS` 8 (rapier's default
-//!   4 lets a squeezed object creep through the pads).
+//!   is 4; the squeeze between two stiff pad contacts gets twice that).
+//! - Contacts stiffer than rapier's default (`CONTACT_HZ`,
+//!   `ALLOWED_PENETRATION`), near MuJoCo's pad contacts.
 //! - Friction combines by the maximum of the two colliders' coefficients,
 //!   as MuJoCo combines it; restitution 0 (MuJoCo's contacts do not bounce).
 //! - CCD off: nothing in a trial moves faster than 0.1 m/s except a falling
