@@ -5,7 +5,7 @@ CARGO ?= cargo
 OUT ?= results/nightly
 PICTURES ?= results/nightly_pictures
 
-.PHONY: deps test nightly bench fuzz
+.PHONY: deps test nightly bench fuzz slurm-check
 
 deps:
 	@./scripts/install-deps
@@ -46,3 +46,8 @@ bench: deps
 # runs the same harness at 400 inputs a reader.
 fuzz: deps
 	EDGEGRASP_FUZZ_ITERS=100000 $(CARGO) test --test fuzz_readers -- --nocapture
+
+# A real single-node Slurm on this machine: 3 array shards of the smoke suite
+# and a merge job, checked against a local run (scripts/slurm-check).
+slurm-check: deps
+	./scripts/slurm-check
