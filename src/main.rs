@@ -174,8 +174,12 @@ enum Command {
         #[arg(long, default_value = "results/baseline.json")]
         baseline: PathBuf,
         /// Output folder.
-        #[arg(long)]
-        out: PathBuf,
+        #[arg(long, required_unless_present = "from_run")]
+        out: Option<PathBuf>,
+        /// Gate this finished run of the suite (a merged one, say) instead of running it;
+        /// comparison.md is added to it.
+        #[arg(long, conflicts_with_all = ["out", "write_baseline", "clear"])]
+        from_run: Option<PathBuf>,
         /// Suite to run.
         #[arg(long, default_value = "scenes/nightly.toml")]
         suite: PathBuf,
@@ -330,6 +334,12 @@ fn run(cli: Cli) -> Result<()> {
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
         Command::Nightly {
+            from_run: Some(run),
+            baseline,
+            suite,
+            ..
+        } => edgegrasp::eval::nightly::gate_run(&baseline, &suite, &run),
+        Command::Nightly {
             baseline,
             out,
             suite,
@@ -337,10 +347,11 @@ fn run(cli: Cli) -> Result<()> {
             detector,
             clear,
             clear_baseline,
+            from_run: None,
         } => commands::nightly(
             &baseline,
             &suite,
-            &out,
+            &out.expect("clap requires --out without --from-run"),
             write_baseline,
             detector,
             clear.as_deref().map(|suite| commands::ClearSection {

@@ -86,6 +86,26 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
         summary_without_timings(&single),
         summary_without_timings(&merged)
     );
+    // The merged run passes the nightly gate against a baseline of the single run.
+    let baseline = dir.path().join("baseline.json");
+    std::fs::copy(single.join("summary.json"), &baseline).unwrap();
+    let gate = |run: &Path| {
+        edgegrasp(&[
+            "nightly",
+            "--suite",
+            suite.to_str().unwrap(),
+            "--baseline",
+            baseline.to_str().unwrap(),
+            "--from-run",
+            run.to_str().unwrap(),
+        ])
+    };
+    let (code, err) = gate(&merged);
+    assert_eq!(code, 0, "{err}");
+    assert!(merged.join("comparison.md").exists());
+    let (code, err) = gate(&shards[0]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("merge the shards first"), "{err}");
     // Each shard holds its own scenes only.
     let held = |s: &Path| summary_without_timings(s)["scenes"].as_u64().unwrap();
     assert_eq!(shards.iter().map(|s| held(s)).sum::<u64>(), 3);

@@ -364,7 +364,18 @@ pub fn run_nightly(
             ..x.clone()
         }));
     }
-    let md = markdown(&rows, &crashed);
+    verdict(dir, &rows, &crashed, baseline)
+}
+
+/// Writes `comparison.md` into the run, publishes it, and fails the night
+/// (a `Regression` error) on a significant drop or a crashed scene.
+fn verdict(
+    mut dir: RunDir,
+    rows: &[MetricComparison],
+    crashed: &[Crash],
+    baseline: &Path,
+) -> Result<()> {
+    let md = markdown(rows, crashed);
     crate::out!("{md}");
     dir.write("comparison.md", md.as_bytes())?;
     dir.publish()?;
@@ -385,4 +396,42 @@ pub fn run_nightly(
         why.push(format!("{} scenes crashed", crashed.len()));
     }
     Err(Error::Regression(why.join("; ")))
+}
+
+/// `edgegrasp nightly --from-run DIR`: gates a finished run of the suite
+/// (a merged one, typically) against the baseline without running it
+/// again; `comparison.md` is added to the run.
+pub fn gate_run(baseline: &Path, suite_path: &Path, run: &Path) -> Result<()> {
+    let suite = Suite::from_file(suite_path)?;
+    let base = read_baseline(baseline)?;
+    check_baseline(&base, baseline, &suite, suite_path)?;
+    let dir = RunDir::extend(run)?;
+    let summary_path = run.join("summary.json");
+    let summary = read_baseline(&summary_path)?;
+    if summary.suite_sha256 != suite.sha256 {
+        return Err(Error::input(
+            &summary_path,
+            format!("is a run of other scenes than {}", suite_path.display()),
+        ));
+    }
+    if let Some(s) = summary.shard {
+        return Err(Error::input(
+            &summary_path,
+            format!(
+                "is shard {}/{} of a run: merge the shards first",
+                s.index, s.count
+            ),
+        ));
+    }
+    if base.detector != summary.detector {
+        return Err(Error::input(
+            baseline,
+            format!(
+                "recorded with detector {:?}, but the run is {:?}",
+                base.detector, summary.detector
+            ),
+        ));
+    }
+    let rows = compare(&base, &summary, baseline)?;
+    verdict(dir, &rows, &summary.crashed, baseline)
 }
