@@ -326,10 +326,8 @@ pub fn merge(shards: &[std::path::PathBuf], out: &Path) -> Result<()> {
     }
     let files = dir.publish()?;
     crate::outln!(
-        "merged {} shards: {} scenes, {} candidates in {:.2} s",
-        shards.len(),
-        merged.summary.scenes,
-        merged.summary.candidates,
+        "{} in {:.2} s",
+        merged.description,
         t.elapsed().as_secs_f64()
     );
     print_files(&files);
@@ -414,19 +412,20 @@ fn crashes(crashed: &[crate::eval::summary::Crash]) -> Result<()> {
     }
 }
 
-/// `clear`: the clutter-removal protocol over every scene of a suite.
+/// `clear`: the clutter-removal protocol over every scene of a suite (or of a shard).
 pub fn clear(
     suite_path: &Path,
     out: &Path,
     kind: DetectorKind,
     config: Option<&Path>,
     jobs: Option<usize>,
+    shard: Option<run::Shard>,
 ) -> Result<()> {
     let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
     let mut dir = RunDir::begin(out)?;
     let rules = crate::eval::clear::ClearRules::default();
     let t = std::time::Instant::now();
-    let clearing = pool.install(|| crate::eval::clear::clear(&suite, &eval, &rules))?;
+    let clearing = pool.install(|| crate::eval::clear::clear(&suite, &eval, &rules, shard))?;
     for (name, bytes) in &clearing.files {
         dir.write(name, bytes)?;
     }

@@ -37,6 +37,16 @@ struct EvalArgs {
     resume: bool,
 }
 
+/// `clear`: a run over a suite's rounds.
+#[derive(Args)]
+struct ClearArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Play only shard K of N (rounds with index = K mod N), as K/N or auto/N (as eval's).
+    #[arg(long, value_parser = edgegrasp::eval::run::Shard::parse)]
+    shard: Option<edgegrasp::eval::run::Shard>,
+}
+
 /// What a run over a suite takes (`eval`, `clear`).
 #[derive(Args)]
 struct RunArgs {
@@ -111,7 +121,7 @@ enum Command {
     Eval(EvalArgs),
     /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
     /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
-    Clear(RunArgs),
+    Clear(ClearArgs),
     /// Put the shards of one run (eval --shard K/N) together into the run folder a
     /// single eval would have written.
     Merge {
@@ -319,9 +329,14 @@ fn run(cli: Cli) -> Result<()> {
             },
         ),
         Command::Merge { out, shards } => commands::merge(&shards, &out),
-        Command::Clear(a) => {
-            commands::clear(&a.suite, &a.out, a.detector, a.config.as_deref(), a.jobs)
-        }
+        Command::Clear(ClearArgs { run: a, shard }) => commands::clear(
+            &a.suite,
+            &a.out,
+            a.detector,
+            a.config.as_deref(),
+            a.jobs,
+            shard,
+        ),
         Command::Replay {
             scene,
             candidate,

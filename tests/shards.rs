@@ -203,3 +203,48 @@ fn a_killed_run_resumes_with_only_its_unfinished_scenes() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn clutter_removal_shards_merge_into_the_single_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/clear_smoke.toml");
+    let clear = |out: &Path, shard: Option<&str>| {
+        let mut args = vec![
+            "clear",
+            "--suite",
+            suite.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(s) = shard {
+            args.extend(["--shard", s]);
+        }
+        let (code, err) = edgegrasp(&args);
+        assert_eq!(code, 0, "{err}");
+    };
+    let single = dir.path().join("single");
+    clear(&single, None);
+    let shards: Vec<PathBuf> = (0..2)
+        .map(|k| dir.path().join(format!("shard{k}")))
+        .collect();
+    for (k, s) in shards.iter().enumerate() {
+        clear(s, Some(&format!("{k}/2")));
+    }
+    let merged = dir.path().join("merged");
+    let (code, err) = merge(&merged, &[&shards[1], &shards[0]]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read(single.join("rounds.csv")).unwrap(),
+        std::fs::read(merged.join("rounds.csv")).unwrap()
+    );
+    assert_eq!(
+        summary_without_timings(&single),
+        summary_without_timings(&merged)
+    );
+    assert!(
+        merged.join("rounds/round_0.png").exists() && merged.join("rounds/round_1.png").exists()
+    );
+    let (code, err) = merge(&dir.path().join("refused"), &[&shards[0]]);
+    assert_eq!(code, 2);
+    assert!(err.contains("shards missing: 1/2"), "{err}");
+}

@@ -24,7 +24,7 @@
 //! pure function of the suite, the scene index and the configuration.
 
 use super::metrics::{Rate, wilson};
-use super::run::{EvalConfig, detect, execute_in};
+use super::run::{EvalConfig, Shard, detect, execute_in};
 use super::summary::{Crash, Spread, spread};
 use crate::baselines::DetectorKind;
 use crate::error::{Error, Result};
@@ -116,8 +116,9 @@ pub struct AttemptRow {
     pub detector: DetectorKind,
 }
 
-/// One finished round.
-#[derive(Clone, Debug)]
+/// One finished round (a shard keeps them in `rounds.jsonl`; the worlds
+/// and frames stay in memory).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Round {
     pub index: usize,
     /// Objects on the table at the start.
@@ -129,9 +130,11 @@ pub struct Round {
     pub attempts: Vec<AttemptRow>,
     pub end: RoundEnd,
     /// The world before each attempt, and after the last.
+    #[serde(skip)]
     pub worlds: Vec<Scene>,
     /// Each frame seen before an attempt with the executed handle drawn on
     /// it (when pictures were asked for).
+    #[serde(skip)]
     pub frames: Vec<Canvas>,
     pub wall_ms: f64,
     pub detect_ms: Vec<f64>,
@@ -291,6 +294,9 @@ pub struct ClearSummary {
     pub detector: DetectorKind,
     pub detector_config_sha256: String,
     pub rules: ClearRules,
+    /// Set on a shard's run (`clear --shard K/N`): which rounds it holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
     pub rounds: usize,
     pub objects_placed: usize,
     /// Taken out by grasps.
@@ -320,6 +326,33 @@ pub fn summarize(
     rounds: &[Round],
     crashed: Vec<Crash>,
 ) -> ClearSummary {
+    summarize_as(&ClearMeta::of(suite, config, rules), rounds, crashed)
+}
+
+/// What a clutter-removal run played: its suite, detector and rules.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClearMeta {
+    pub suite: String,
+    pub suite_sha256: String,
+    pub detector: DetectorKind,
+    pub detector_config_sha256: String,
+    pub rules: ClearRules,
+}
+
+impl ClearMeta {
+    pub fn of(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> ClearMeta {
+        ClearMeta {
+            suite: suite.name.clone(),
+            suite_sha256: suite.sha256.clone(),
+            detector: config.method,
+            detector_config_sha256: config.detector_config_sha256(),
+            rules: rules.clone(),
+        }
+    }
+}
+
+/// [`summarize`] for the run `meta` describes.
+pub fn summarize_as(meta: &ClearMeta, rounds: &[Round], crashed: Vec<Crash>) -> ClearSummary {
     let attempts: Vec<&AttemptRow> = rounds.iter().flat_map(|r| &r.attempts).collect();
     let placed: usize = rounds.iter().map(|r| r.placed).sum();
     let cleared: usize = rounds.iter().map(|r| r.cleared).sum();
@@ -337,12 +370,13 @@ pub fn summarize(
         spread(rounds.iter().flat_map(|r| r.detect_ms.clone()).collect()),
     );
     ClearSummary {
-        suite: suite.name.clone(),
-        suite_sha256: suite.sha256.clone(),
+        suite: meta.suite.clone(),
+        suite_sha256: meta.suite_sha256.clone(),
         version: env!("CARGO_PKG_VERSION").to_string(),
-        detector: config.method,
-        detector_config_sha256: config.detector_config_sha256(),
-        rules: rules.clone(),
+        detector: meta.detector,
+        detector_config_sha256: meta.detector_config_sha256.clone(),
+        rules: meta.rules.clone(),
+        shard: None,
         rounds: rounds.len(),
         objects_placed: placed,
         objects_cleared: cleared,
@@ -421,16 +455,25 @@ pub struct Clearing {
     pub files: Vec<(String, Vec<u8>)>,
 }
 
-/// Plays every round of a suite in parallel on rayon's pool, with a progress bar.
-pub fn clear(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> Result<Clearing> {
+/// Plays every round of a suite (of `shard`, when given) in parallel on
+/// rayon's pool, with a progress bar.
+pub fn clear(
+    suite: &Suite,
+    config: &EvalConfig,
+    rules: &ClearRules,
+    shard: Option<Shard>,
+) -> Result<Clearing> {
     use rayon::prelude::*;
-    let bar = super::run::progress_bar(suite.len(), "rounds", format!("clear {}", suite.name));
+    let indices: Vec<usize> = (0..suite.len())
+        .filter(|&i| shard.is_none_or(|s| s.holds(i)))
+        .collect();
+    let bar = super::run::progress_bar(indices.len(), "rounds", format!("clear {}", suite.name));
     // The world carries over from MuJoCo's state: MuJoCo runs the trials.
     let config = &EvalConfig {
         engine: super::engines::Engine::Mujoco,
         ..config.clone()
     };
-    let outcomes: Vec<(usize, Result<Round>)> = (0..suite.len())
+    let outcomes: Vec<(usize, Result<Round>)> = indices
         .into_par_iter()
         .map(|i| {
             let r = generate(suite, i)
@@ -451,7 +494,39 @@ pub fn clear(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> Result<C
             }),
         }
     }
-    let summary = summarize(suite, config, rules, &rounds, crashed);
+    let mut strips = Vec::new();
+    for r in rounds.iter_mut().filter(|r| !r.frames.is_empty()) {
+        let numbered: Vec<(usize, Canvas)> = std::mem::take(&mut r.frames)
+            .into_iter()
+            .enumerate()
+            .collect();
+        let strip = crate::scene::preview::contact_sheet(&numbered, numbered.len().min(5), 2);
+        strips.push((format!("round_{}.png", r.index), strip.png()?));
+    }
+    clear_files(
+        &ClearMeta::of(suite, config, rules),
+        shard,
+        rounds,
+        crashed,
+        strips,
+    )
+}
+
+/// A shard's per-round records, one JSON object a line.
+pub const ROUND_RECORDS: &str = "rounds.jsonl";
+
+/// The files of a clutter-removal run: `rounds.csv`, `summary.json`,
+/// `report.md`, `rounds/round_N.png` (the `strips`); a shard's also
+/// `rounds.jsonl`, what `merge` puts together.
+pub fn clear_files(
+    meta: &ClearMeta,
+    shard: Option<Shard>,
+    rounds: Vec<Round>,
+    crashed: Vec<Crash>,
+    strips: Vec<(String, Vec<u8>)>,
+) -> Result<Clearing> {
+    let mut summary = summarize_as(meta, &rounds, crashed);
+    summary.shard = shard;
     let mut csv = csv::Writer::from_writer(Vec::new());
     for a in rounds.iter().flat_map(|r| &r.attempts) {
         csv.serialize(a)
@@ -467,13 +542,18 @@ pub fn clear(suite: &Suite, config: &EvalConfig, rules: &ClearRules) -> Result<C
         ("summary.json".to_string(), json),
         ("report.md".to_string(), report_md(&summary).into_bytes()),
     ];
-    for r in rounds.iter_mut().filter(|r| !r.frames.is_empty()) {
-        let numbered: Vec<(usize, Canvas)> = std::mem::take(&mut r.frames)
-            .into_iter()
-            .enumerate()
-            .collect();
-        let strip = crate::scene::preview::contact_sheet(&numbered, numbered.len().min(5), 2);
-        files.push((format!("rounds/round_{}.png", r.index), strip.png()?));
+    if shard.is_some() {
+        let mut lines = Vec::new();
+        for r in &rounds {
+            lines.extend(serde_json::to_vec(r).expect("rounds serialise"));
+            lines.push(b'\n');
+        }
+        files.push((ROUND_RECORDS.to_string(), lines));
     }
+    files.extend(
+        strips
+            .into_iter()
+            .map(|(n, png)| (format!("rounds/{n}"), png)),
+    );
     Ok(Clearing { summary, files })
 }

@@ -1,57 +1,77 @@
-//! `edgegrasp merge`: the shards of one run (`eval --shard K/N`) put back
-//! together into the run folder a single `eval` would have written:
-//! `candidates.csv` byte for byte, `summary.json` equal but for wall
-//! timings, the report and plots regenerated from the same records.
+//! `edgegrasp merge`: the shards of one run (`eval --shard K/N` or `clear
+//! --shard K/N`) put back together into the run folder a single run would
+//! have written: `candidates.csv` (or `rounds.csv`) byte for byte,
+//! `summary.json` equal but for wall timings, the report and plots
+//! regenerated from the same records.
 
-use super::run::{Evaluation, RunRecords, SCENE_RECORDS, Shard, run_files};
+use super::run::{RunRecords, SCENE_RECORDS, Shard, run_files};
 use super::summary::{SceneRecord, Summary};
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
-/// One shard folder as read: its summary, records and pictures.
-struct ShardRun {
+/// What every shard of one run must share, as its summary.json records it.
+#[derive(Clone, Debug, PartialEq)]
+struct RunIdentity {
+    suite: String,
+    suite_sha256: String,
+    version: String,
+    detector: crate::baselines::DetectorKind,
+    detector_config_sha256: String,
+    /// The engine (eval) or the rules (clear), as JSON.
+    how: String,
+}
+
+/// One shard folder as read: what run it is of, its records (JSON lines)
+/// and its pictures (path inside the run, bytes).
+struct ShardRun<R> {
     dir: PathBuf,
-    summary: Summary,
+    identity: RunIdentity,
     shard: Shard,
-    records: Vec<SceneRecord>,
+    summary: R,
+    records: Vec<String>,
     pictures: Vec<(String, Vec<u8>)>,
 }
 
-fn read_shard(dir: &Path) -> Result<ShardRun> {
+/// Reads a shard folder whose summary is `R` and records are in `records_file`.
+fn read_shard<R: serde::de::DeserializeOwned>(
+    dir: &Path,
+    records_file: &str,
+    identity: impl Fn(&R) -> (RunIdentity, Option<Shard>),
+) -> Result<ShardRun<R>> {
     let manifest = super::rundir::verify(dir)?;
     let summary_path = dir.join("summary.json");
-    let summary = super::nightly::read_baseline(&summary_path)?;
-    let shard = summary.shard.ok_or_else(|| {
+    let text = std::fs::read_to_string(&summary_path)
+        .map_err(|e| Error::input(&summary_path, format!("cannot read: {e}")))?;
+    let summary: R = crate::files::from_json(&text)
+        .map_err(|e| Error::input(&summary_path, format!("not a run summary: {e}")))?;
+    let (identity, shard) = identity(&summary);
+    let shard = shard.ok_or_else(|| {
         Error::input(
             &summary_path,
-            "not a shard's run (eval --shard K/N writes those)",
+            "not a shard's run (eval or clear --shard K/N writes those)",
         )
     })?;
-    let records_path = dir.join(SCENE_RECORDS);
-    let text = std::fs::read_to_string(&records_path)
-        .map_err(|e| Error::input(&records_path, format!("cannot read: {e}")))?;
-    let records = text
+    let records_path = dir.join(records_file);
+    let records = std::fs::read_to_string(&records_path)
+        .map_err(|e| Error::input(&records_path, format!("cannot read: {e}")))?
         .lines()
-        .enumerate()
-        .map(|(k, line)| {
-            serde_json::from_str::<SceneRecord>(line)
-                .map_err(|e| Error::input(&records_path, format!("line {}: {e}", k + 1)))
-        })
-        .collect::<Result<Vec<_>>>()?;
+        .map(str::to_string)
+        .collect();
     let mut pictures = Vec::new();
     for f in manifest
         .files
         .iter()
-        .filter(|f| f.path.starts_with("scenes/"))
+        .filter(|f| f.path.ends_with(".png") && !f.path.starts_with("plots/"))
     {
         let bytes =
             std::fs::read(dir.join(&f.path)).map_err(|e| Error::io(dir.join(&f.path), e))?;
-        pictures.push((f.path["scenes/".len()..].to_string(), bytes));
+        pictures.push((f.path.clone(), bytes));
     }
     Ok(ShardRun {
         dir: dir.to_path_buf(),
-        summary,
+        identity,
         shard,
+        summary,
         records,
         pictures,
     })
@@ -59,13 +79,13 @@ fn read_shard(dir: &Path) -> Result<ShardRun> {
 
 /// Checks that the shards are of one run and cover it exactly once; the
 /// error names the folder and what differs, is missing or is doubled.
-fn check(shards: &[ShardRun]) -> Result<()> {
+fn check<R>(shards: &[ShardRun<R>]) -> Result<()> {
     let Some(first) = shards.first() else {
         return Err(Error::Usage("merge needs at least one shard folder".into()));
     };
-    let f = &first.summary;
+    let f = &first.identity;
     for s in &shards[1..] {
-        let o = &s.summary;
+        let o = &s.identity;
         let differs = [
             ("suite content", f.suite_sha256 != o.suite_sha256),
             ("binary version", f.version != o.version),
@@ -74,7 +94,7 @@ fn check(shards: &[ShardRun]) -> Result<()> {
                 "detector configuration",
                 f.detector_config_sha256 != o.detector_config_sha256,
             ),
-            ("engine", f.engine != o.engine),
+            ("engine or rules", f.how != o.how),
             ("shard count", first.shard.count != s.shard.count),
         ];
         if let Some((what, _)) = differs.iter().find(|(_, d)| *d) {
@@ -116,40 +136,148 @@ fn check(shards: &[ShardRun]) -> Result<()> {
     Ok(())
 }
 
-/// The merged run's files from its shard folders.
-pub fn merge(dirs: &[PathBuf]) -> Result<Evaluation> {
+/// Parses every shard's JSON-line records (the file named in errors).
+fn records<T: serde::de::DeserializeOwned, R>(
+    shards: &[ShardRun<R>],
+    file: &str,
+) -> Result<Vec<T>> {
+    let mut out = Vec::new();
+    for s in shards {
+        for (k, line) in s.records.iter().enumerate() {
+            out.push(
+                serde_json::from_str(line)
+                    .map_err(|e| Error::input(s.dir.join(file), format!("line {}: {e}", k + 1)))?,
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// The pictures of all shards, in path order, with `prefix` taken off.
+fn pictures<R>(shards: &[ShardRun<R>], prefix: &str) -> Vec<(String, Vec<u8>)> {
+    let mut all: Vec<(String, Vec<u8>)> = shards
+        .iter()
+        .flat_map(|s| s.pictures.iter().cloned())
+        .filter_map(|(p, b)| p.strip_prefix(prefix).map(|n| (n.to_string(), b)))
+        .collect();
+    all.sort();
+    all
+}
+
+/// A merged run: its files and a line saying what it holds.
+pub struct Merged {
+    pub files: Vec<(String, Vec<u8>)>,
+    pub description: String,
+}
+
+/// The merged run's files from its shard folders: `eval` shards (with
+/// `scenes.jsonl`) or `clear` shards (with `rounds.jsonl`).
+pub fn merge(dirs: &[PathBuf]) -> Result<Merged> {
+    let clear = dirs
+        .first()
+        .is_some_and(|d| d.join(super::clear::ROUND_RECORDS).is_file());
+    if clear {
+        merge_clear(dirs)
+    } else {
+        merge_eval(dirs)
+    }
+}
+
+fn merge_clear(dirs: &[PathBuf]) -> Result<Merged> {
+    use super::clear::{ClearMeta, ClearSummary, ROUND_RECORDS, Round, clear_files};
     let shards = dirs
         .iter()
-        .map(|d| read_shard(d))
+        .map(|d| {
+            read_shard(d, ROUND_RECORDS, |s: &ClearSummary| {
+                (
+                    RunIdentity {
+                        suite: s.suite.clone(),
+                        suite_sha256: s.suite_sha256.clone(),
+                        version: s.version.clone(),
+                        detector: s.detector,
+                        detector_config_sha256: s.detector_config_sha256.clone(),
+                        how: serde_json::to_string(&s.rules).expect("rules serialise"),
+                    },
+                    s.shard,
+                )
+            })
+        })
         .collect::<Result<Vec<_>>>()?;
     check(&shards)?;
+    let mut rounds: Vec<Round> = records(&shards, ROUND_RECORDS)?;
+    rounds.sort_by_key(|r| r.index);
     let first = &shards[0].summary;
-    let (suite, suite_sha256) = (first.suite.clone(), first.suite_sha256.clone());
-    let (detector, detector_config_sha256, engine) = (
-        first.detector,
-        first.detector_config_sha256.clone(),
-        first.engine,
-    );
-    let mut records = Vec::new();
-    let mut crashed = Vec::new();
-    let mut pictures = Vec::new();
-    for s in shards {
-        records.extend(s.records);
-        crashed.extend(s.summary.crashed);
-        pictures.extend(s.pictures);
-    }
-    records.sort_by_key(|r| r.index);
+    let meta = ClearMeta {
+        suite: first.suite.clone(),
+        suite_sha256: first.suite_sha256.clone(),
+        detector: first.detector,
+        detector_config_sha256: first.detector_config_sha256.clone(),
+        rules: first.rules.clone(),
+    };
+    let mut crashed: Vec<_> = shards
+        .iter()
+        .flat_map(|s| s.summary.crashed.clone())
+        .collect();
     crashed.sort_by_key(|c| c.scene);
-    pictures.sort();
-    run_files(RunRecords {
-        suite,
-        suite_sha256,
-        detector,
-        detector_config_sha256,
-        engine,
+    let strips = pictures(&shards, "rounds/");
+    let c = clear_files(&meta, None, rounds, crashed, strips)?;
+    Ok(Merged {
+        description: format!(
+            "merged {} clear shards: {} rounds, {} attempts",
+            dirs.len(),
+            c.summary.rounds,
+            c.summary.attempts
+        ),
+        files: c.files,
+    })
+}
+
+fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
+    let shards = dirs
+        .iter()
+        .map(|d| {
+            read_shard(d, SCENE_RECORDS, |s: &Summary| {
+                (
+                    RunIdentity {
+                        suite: s.suite.clone(),
+                        suite_sha256: s.suite_sha256.clone(),
+                        version: s.version.clone(),
+                        detector: s.detector,
+                        detector_config_sha256: s.detector_config_sha256.clone(),
+                        how: serde_json::to_string(&s.engine).expect("engines serialise"),
+                    },
+                    s.shard,
+                )
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    check(&shards)?;
+    let mut scene_records: Vec<SceneRecord> = records(&shards, SCENE_RECORDS)?;
+    scene_records.sort_by_key(|r| r.index);
+    let first = &shards[0].summary;
+    let mut crashed: Vec<_> = shards
+        .iter()
+        .flat_map(|s| s.summary.crashed.clone())
+        .collect();
+    crashed.sort_by_key(|c| c.scene);
+    let e = run_files(RunRecords {
+        suite: first.suite.clone(),
+        suite_sha256: first.suite_sha256.clone(),
+        detector: first.detector,
+        detector_config_sha256: first.detector_config_sha256.clone(),
+        engine: first.engine,
         shard: None,
-        records,
+        records: scene_records,
         crashed,
-        pictures,
+        pictures: pictures(&shards, "scenes/"),
+    })?;
+    Ok(Merged {
+        description: format!(
+            "merged {} shards: {} scenes, {} candidates",
+            dirs.len(),
+            e.summary.scenes,
+            e.summary.candidates
+        ),
+        files: e.files,
     })
 }

@@ -316,7 +316,7 @@ pub fn run_nightly(
     }
     let clearing = match &clear_suite {
         Some(cs) => {
-            let c = super::clear::clear(cs, &config, &super::clear::ClearRules::default())?;
+            let c = super::clear::clear(cs, &config, &super::clear::ClearRules::default(), None)?;
             for (name, bytes) in &c.files {
                 dir.write(&format!("clear/{name}"), bytes)?;
             }
