@@ -216,7 +216,8 @@ pub fn run_round(
             break RoundEnd::AttemptCap;
         }
         let (k, left) = (attempts.len(), world.objects.len());
-        let view = world.render_frame(k as u64)?;
+        let model = Model::from_xml_str(&world.mjcf())?;
+        let view = world.render_with(&model, k as u64)?;
         let t = Instant::now();
         let (candidates, _) = detect(config, &world.gripper, &view.noisy);
         detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
@@ -232,7 +233,6 @@ pub fn run_round(
             );
             frames.push(canvas);
         }
-        let model = Model::from_xml_str(&world.mjcf())?;
         let mut data = Data::new(&model)?;
         let (row, trial, _) = execute_in(&world, &view, top, config, &mut data)?;
         let next = carry_over(&world, &data, &trial.lifted)?;

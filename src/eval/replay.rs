@@ -75,7 +75,8 @@ fn render_sample(
 pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Path) -> Result<()> {
     let scene_path = scene_dir.join("scene.json");
     let scene = Scene::from_file(&scene_path)?;
-    let view = scene.render()?;
+    let model = Model::from_xml_str(&scene.mjcf())?;
+    let view = scene.render_with(&model, 0)?;
     let (candidates, _) = detect(config, &scene.gripper, &view.noisy);
     let Some(c) = candidates.iter().find(|c| c.id == candidate) else {
         return Err(Error::input(
@@ -87,7 +88,6 @@ pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Pat
             ),
         ));
     };
-    let model = Model::from_xml_str(&scene.mjcf())?;
     let (grasp, target) = grasp_and_target(&scene, &view, &model, c);
     let mut runs = Vec::new();
     if config.engine != Engine::Rapier {

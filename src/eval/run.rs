@@ -79,7 +79,8 @@ pub const PICTURED_SCENES: usize = 4;
 pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Result<SceneResult> {
     let scene = generate(suite, index)?;
     let t = Instant::now();
-    let view = scene.render()?;
+    let model = Model::from_xml_str(&scene.mjcf())?;
+    let view = scene.render_with(&model, 0)?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let (all, overlay) = detect(config, &scene.gripper, &view.noisy);
@@ -104,7 +105,6 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
         );
         candidates.truncate(config.max_candidates);
     }
-    let model = Model::from_xml_str(&scene.mjcf())?;
     let mut rows = Vec::new();
     let (mut trial_wall_ms, mut rapier_trial_wall_ms) = (Vec::new(), Vec::new());
     for c in candidates {

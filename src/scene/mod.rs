@@ -207,10 +207,16 @@ impl Scene {
     /// The `frame`-th look of the camera at this scene: the same render,
     /// the noise drawn afresh for each frame (frame 0 is [`Scene::render`]'s).
     pub fn render_frame(&self, frame: u64) -> Result<SceneView> {
-        use crate::sim::mujoco::{Data, Model, RenderOptions, Renderer};
-        let model = Model::from_xml_str(&self.mjcf())?;
-        let mut data = Data::new(&model)?;
-        let mut renderer = Renderer::new(&model)?;
+        let model = crate::sim::mujoco::Model::from_xml_str(&self.mjcf())?;
+        self.render_with(&model, frame)
+    }
+
+    /// [`Scene::render_frame`] with the scene's model already compiled
+    /// (from [`Scene::mjcf`]), so a caller that simulates it too compiles it once.
+    pub fn render_with(&self, model: &crate::sim::mujoco::Model, frame: u64) -> Result<SceneView> {
+        use crate::sim::mujoco::{Data, RenderOptions, Renderer};
+        let mut data = Data::new(model)?;
+        let mut renderer = Renderer::new(model)?;
         let options = RenderOptions {
             hidden_groups: vec![crate::gripper::GRIPPER_GEOM_GROUP],
             ..Default::default()
