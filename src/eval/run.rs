@@ -107,9 +107,12 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     }
     let mut rows = Vec::new();
     let (mut trial_wall_ms, mut rapier_trial_wall_ms) = (Vec::new(), Vec::new());
+    // One state, reset to the settled scene before each trial (as a fresh one
+    // would be: mj_makeData resets the same way), instead of one allocated per hypothesis.
+    let mut data = Data::new(&model)?;
     for c in candidates {
         let t = Instant::now();
-        let mut data = Data::new(&model)?;
+        data.reset();
         let (row, _, rapier_ms) = execute_in(&scene, &view, c, config, &mut data)?;
         rows.push(row);
         trial_wall_ms.push(t.elapsed().as_secs_f64() * 1e3 - rapier_ms.unwrap_or(0.0));
