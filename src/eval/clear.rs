@@ -192,13 +192,19 @@ pub fn carry_over(world: &Scene, data: &Data<'_>, lifted: &[String]) -> Result<C
     })
 }
 
-/// Runs one round from `scene` (its objects settled), drawing frames when `pictures`.
+/// Runs one round from `scene` (its objects settled), drawing frames when
+/// `pictures`. The world carries over from MuJoCo's state, so MuJoCo runs
+/// the trials whatever `config.engine` says.
 pub fn run_round(
     scene: Scene,
     config: &EvalConfig,
     rules: &ClearRules,
     pictures: bool,
 ) -> Result<Round> {
+    let config = &EvalConfig {
+        engine: super::engines::Engine::Mujoco,
+        ..config.clone()
+    };
     let start = Instant::now();
     let (index, placed) = (scene.index, scene.objects.len());
     let mut world = scene;
@@ -468,11 +474,6 @@ pub fn clear(
         .filter(|&i| shard.is_none_or(|s| s.holds(i)))
         .collect();
     let bar = super::run::progress_bar(indices.len(), "rounds", format!("clear {}", suite.name));
-    // The world carries over from MuJoCo's state: MuJoCo runs the trials.
-    let config = &EvalConfig {
-        engine: super::engines::Engine::Mujoco,
-        ..config.clone()
-    };
     let outcomes: Vec<(usize, Result<Round>)> = indices
         .into_par_iter()
         .map(|i| {
