@@ -32,6 +32,27 @@ pub fn dir_and_name(path: &Path) -> Result<(&Path, &str)> {
     Ok((dir, name))
 }
 
+/// Rows as CSV with a header from their field names.
+pub fn csv_rows<T: serde::Serialize>(rows: impl IntoIterator<Item = T>) -> Result<Vec<u8>> {
+    let output = |e: csv::Error| Error::Output(format!("CSV: {e}"));
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        csv.serialize(r).map_err(output)?;
+    }
+    csv.into_inner()
+        .map_err(|e| Error::Output(format!("CSV: {e}")))
+}
+
+/// Items as JSON lines, one object a line.
+pub fn json_lines<T: serde::Serialize>(items: &[T]) -> Vec<u8> {
+    let mut lines = Vec::new();
+    for item in items {
+        lines.extend(serde_json::to_vec(item).expect("records serialise"));
+        lines.push(b'\n');
+    }
+    lines
+}
+
 /// The lowercase hex sha256 of some bytes.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)

@@ -528,14 +528,7 @@ pub fn clear_files(
 ) -> Result<Clearing> {
     let mut summary = summarize_as(meta, &rounds, crashed);
     summary.shard = shard;
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for a in rounds.iter().flat_map(|r| &r.attempts) {
-        csv.serialize(a)
-            .map_err(|e| Error::Output(format!("CSV: {e}")))?;
-    }
-    let csv = csv
-        .into_inner()
-        .map_err(|e| Error::Output(format!("CSV: {e}")))?;
+    let csv = crate::files::csv_rows(rounds.iter().flat_map(|r| &r.attempts))?;
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
     json.push(b'\n');
     let mut files = vec![
@@ -544,12 +537,7 @@ pub fn clear_files(
         ("report.md".to_string(), report_md(&summary).into_bytes()),
     ];
     if shard.is_some() {
-        let mut lines = Vec::new();
-        for r in &rounds {
-            lines.extend(serde_json::to_vec(r).expect("rounds serialise"));
-            lines.push(b'\n');
-        }
-        files.push((ROUND_RECORDS.to_string(), lines));
+        files.push((ROUND_RECORDS.to_string(), crate::files::json_lines(&rounds)));
     }
     files.extend(
         strips

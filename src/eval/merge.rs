@@ -21,6 +21,25 @@ struct RunIdentity {
     how: String,
 }
 
+impl RunIdentity {
+    /// From a summary's (suite, its sha256, version), (detector, its config's
+    /// sha256) and the engine or rules.
+    fn of(
+        (suite, suite_sha256, version): (&str, &str, &str),
+        (detector, detector_config_sha256): (crate::baselines::DetectorKind, &str),
+        how: &impl serde::Serialize,
+    ) -> RunIdentity {
+        RunIdentity {
+            suite: suite.to_string(),
+            suite_sha256: suite_sha256.to_string(),
+            version: version.to_string(),
+            detector,
+            detector_config_sha256: detector_config_sha256.to_string(),
+            how: serde_json::to_string(how).expect("settings serialise"),
+        }
+    }
+}
+
 /// One shard folder as read: what run it is of, its records (JSON lines)
 /// and its pictures (path inside the run, bytes).
 struct ShardRun<R> {
@@ -153,6 +172,19 @@ fn records<T: serde::de::DeserializeOwned, R>(
     Ok(out)
 }
 
+/// Every shard's crashed scenes (or rounds), by index.
+fn crashed<R>(
+    shards: &[ShardRun<R>],
+    of: impl Fn(&R) -> &[super::summary::Crash],
+) -> Vec<super::summary::Crash> {
+    let mut all: Vec<_> = shards
+        .iter()
+        .flat_map(|s| of(&s.summary).to_vec())
+        .collect();
+    all.sort_by_key(|c| c.scene);
+    all
+}
+
 /// The pictures of all shards, in path order, with `prefix` taken off.
 fn pictures<R>(shards: &[ShardRun<R>], prefix: &str) -> Vec<(String, Vec<u8>)> {
     let mut all: Vec<(String, Vec<u8>)> = shards
@@ -190,14 +222,11 @@ fn merge_clear(dirs: &[PathBuf]) -> Result<Merged> {
         .map(|d| {
             read_shard(d, ROUND_RECORDS, |s: &ClearSummary| {
                 (
-                    RunIdentity {
-                        suite: s.suite.clone(),
-                        suite_sha256: s.suite_sha256.clone(),
-                        version: s.version.clone(),
-                        detector: s.detector,
-                        detector_config_sha256: s.detector_config_sha256.clone(),
-                        how: serde_json::to_string(&s.rules).expect("rules serialise"),
-                    },
+                    RunIdentity::of(
+                        (&s.suite, &s.suite_sha256, &s.version),
+                        (s.detector, &s.detector_config_sha256),
+                        &s.rules,
+                    ),
                     s.shard,
                 )
             })
@@ -214,11 +243,7 @@ fn merge_clear(dirs: &[PathBuf]) -> Result<Merged> {
         detector_config_sha256: first.detector_config_sha256.clone(),
         rules: first.rules.clone(),
     };
-    let mut crashed: Vec<_> = shards
-        .iter()
-        .flat_map(|s| s.summary.crashed.clone())
-        .collect();
-    crashed.sort_by_key(|c| c.scene);
+    let crashed = crashed(&shards, |s| &s.crashed);
     let strips = pictures(&shards, "rounds/");
     let c = clear_files(&meta, None, rounds, crashed, strips)?;
     Ok(Merged {
@@ -238,14 +263,11 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
         .map(|d| {
             read_shard(d, SCENE_RECORDS, |s: &Summary| {
                 (
-                    RunIdentity {
-                        suite: s.suite.clone(),
-                        suite_sha256: s.suite_sha256.clone(),
-                        version: s.version.clone(),
-                        detector: s.detector,
-                        detector_config_sha256: s.detector_config_sha256.clone(),
-                        how: serde_json::to_string(&s.engine).expect("engines serialise"),
-                    },
+                    RunIdentity::of(
+                        (&s.suite, &s.suite_sha256, &s.version),
+                        (s.detector, &s.detector_config_sha256),
+                        &s.engine,
+                    ),
                     s.shard,
                 )
             })
@@ -255,11 +277,7 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
     let mut scene_records: Vec<SceneRecord> = records(&shards, SCENE_RECORDS)?;
     scene_records.sort_by_key(|r| r.index);
     let first = &shards[0].summary;
-    let mut crashed: Vec<_> = shards
-        .iter()
-        .flat_map(|s| s.summary.crashed.clone())
-        .collect();
-    crashed.sort_by_key(|c| c.scene);
+    let crashed = crashed(&shards, |s| &s.crashed);
     let e = run_files(RunRecords {
         suite: first.suite.clone(),
         suite_sha256: first.suite_sha256.clone(),

@@ -11,7 +11,7 @@ use super::summary::{CandidateRow, Crash, SceneRecord, Summary};
 use crate::baselines::DetectorKind;
 use crate::baselines::pas_platt::{PasPlatt, PasPlattConfig};
 use crate::detector::{Candidate, Detector, DetectorConfig};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::scene::{Scene, SceneView, Suite, generate::generate};
 use crate::sim::mujoco::{Data, Model, ObjectKind};
 use crate::sim::trial::{Outcome, TrialConfig, run_trial};
@@ -448,14 +448,7 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
         .iter()
         .flat_map(|s| s.rows.iter().cloned())
         .collect();
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for r in &all_rows {
-        csv.serialize(r)
-            .map_err(|e| Error::Output(format!("CSV: {e}")))?;
-    }
-    let csv = csv
-        .into_inner()
-        .map_err(|e| Error::Output(format!("CSV: {e}")))?;
+    let csv = crate::files::csv_rows(&all_rows)?;
     let mut summary =
         super::summary::summarize_as(&run.suite, &run.suite_sha256, &records, run.crashed);
     summary.detector = run.detector;
@@ -491,12 +484,10 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
         ),
     ];
     if run.shard.is_some() {
-        let mut lines = Vec::new();
-        for r in &records {
-            lines.extend(serde_json::to_vec(r).expect("records serialise"));
-            lines.push(b'\n');
-        }
-        files.push((SCENE_RECORDS.to_string(), lines));
+        files.push((
+            SCENE_RECORDS.to_string(),
+            crate::files::json_lines(&records),
+        ));
     }
     files.extend(
         run.pictures
