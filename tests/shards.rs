@@ -17,8 +17,13 @@ fn edgegrasp(args: &[&str]) -> (i32, String) {
 }
 
 fn eval(suite: &Path, out: &Path, shard: Option<&str>) {
+    run("eval", suite, out, shard);
+}
+
+/// `edgegrasp COMMAND --suite SUITE --out OUT [--shard SHARD]`, which must succeed.
+fn run(command: &str, suite: &Path, out: &Path, shard: Option<&str>) {
     let mut args = vec![
-        "eval",
+        command,
         "--suite",
         suite.to_str().unwrap(),
         "--out",
@@ -208,20 +213,7 @@ fn a_killed_run_resumes_with_only_its_unfinished_scenes() {
 fn clutter_removal_shards_merge_into_the_single_run() {
     let dir = tempfile::tempdir().unwrap();
     let suite = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/clear_smoke.toml");
-    let clear = |out: &Path, shard: Option<&str>| {
-        let mut args = vec![
-            "clear",
-            "--suite",
-            suite.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if let Some(s) = shard {
-            args.extend(["--shard", s]);
-        }
-        let (code, err) = edgegrasp(&args);
-        assert_eq!(code, 0, "{err}");
-    };
+    let clear = |out: &Path, shard: Option<&str>| run("clear", &suite, out, shard);
     let single = dir.path().join("single");
     clear(&single, None);
     let shards: Vec<PathBuf> = (0..2)
