@@ -114,8 +114,7 @@ fn fingers_reach_below_a_lying_cylinders_axis_or_stage_1_rejects_the_hand() {
         .handles()
         .next()
         .expect("a valid handle across the cylinder");
-    let tip = Vector3::from(top.center) + Vector3::from(top.approach) * top.grasp_depth;
-    let tip_z = (pose * Point3::from(tip)).z;
+    let tip_z = edgegrasp::eval::grasp::grasp_from_handle(top, &pose, &hand).tip[2];
     assert!(
         tip_z < RADIUS,
         "fingertips stop at z = {tip_z:.3}, above the axis at {RADIUS}"

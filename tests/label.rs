@@ -58,12 +58,16 @@ fn box_across_its_short_side_is_a_true_handle() {
     );
 
     let in_table = Grasp {
-        tip: [0.0, 0.0, -0.01],
+        tip: [0.0, 0.0, -0.005],
         ..across
     };
+    let l = label(&scene, &in_table, 0.5);
+    assert_eq!(l.failure, Some(LabelFailure::Collision));
+    let hit = l.collided.expect("a collision says what it hits");
     assert_eq!(
-        label(&scene, &in_table, 0.5).failure,
-        Some(LabelFailure::Collision)
+        (hit.part.as_str(), hit.body),
+        ("finger", None),
+        "the fingers are in the table"
     );
 
     // Along the long side the box is 12 cm: the open fingers (8 cm) land on it.
@@ -72,9 +76,13 @@ fn box_across_its_short_side_is_a_true_handle() {
         opening: 0.08,
         ..across
     };
+    let l = label(&scene, &along, 0.5);
+    assert_eq!(l.failure, Some(LabelFailure::Collision));
+    let hit = l.collided.expect("a collision says what it hits");
     assert_eq!(
-        label(&scene, &along, 0.5).failure,
-        Some(LabelFailure::Collision)
+        (hit.part.as_str(), hit.body.as_deref()),
+        ("finger", Some("obj_0")),
+        "the fingers land on the box"
     );
 }
 

@@ -118,6 +118,13 @@ pub struct DetectorConfig {
     pub centres_per_axis: usize,
     /// Free space a finger needs beyond its thickness t beside the object (m). (default: 0.004)
     pub gap_margin: f64,
+    /// The least clearance each side between an open finger and the object's
+    /// measured span (m): a span fits the opening d only with it. The hand
+    /// opens to the span plus `gap_margin` each side where d allows, else to
+    /// d. About two pixels' footprint at the working distance (0.8 mm a pixel
+    /// at 0.45 m with a 525 px focal length): the uncertainty of a measured
+    /// edge. (default: 0.002)
+    pub opening_clearance: f64,
     /// Points a finger slab may hold and still count as free (sensor noise). (default: 4)
     pub gap_noise_points: usize,
     /// Shallowest useful grasp: how far the fingers must reach below the top
@@ -216,6 +223,7 @@ impl Default for DetectorConfig {
             pca_ambiguous_ratio: 0.7,
             centres_per_axis: 3,
             gap_margin: 0.004,
+            opening_clearance: 0.002,
             gap_noise_points: 4,
             min_grasp_depth: 0.008,
             depth_step: 0.01,
@@ -306,6 +314,7 @@ impl DetectorConfig {
         }
         let non_negative = [
             ("gap_margin", self.gap_margin),
+            ("opening_clearance", self.opening_clearance),
             ("plane_tolerance", self.plane_tolerance),
             ("min_grasp_depth", self.min_grasp_depth),
             ("widest_margin", self.widest_margin),

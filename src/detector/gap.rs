@@ -47,7 +47,7 @@ pub struct GapHypothesis {
     pub palm_points: usize,
     /// Share of each finger's slab at the grasp (+a, -a) hidden behind observed surfaces.
     pub unseen: [f64; 2],
-    /// width + 2 gap_margin <= d.
+    /// width + 2 opening_clearance <= d.
     pub fits_opening: bool,
     /// Points found in the finger slabs above the handle's top, per side (+a, -a);
     /// 1 on a side where no free gap was found at all.
@@ -417,7 +417,7 @@ fn examine_gap_at(
         required_depth,
         palm_points,
         unseen,
-        fits_opening: span + 2.0 * config.gap_margin <= hand.max_opening,
+        fits_opening: span + 2.0 * config.opening_clearance <= hand.max_opening,
         blocked_points,
         pass_gap: false,
     };

@@ -39,7 +39,8 @@
 //!   middle wins; near duplicates (same segment, centres within a finger
 //!   width, axes within 10 deg) get no rank. `ablate` and `sweep` use the
 //!   same function (`cost::rank`).
-//! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d).
+//! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d;
+//!   the width fits d with `opening_clearance` each side).
 //! - Unseen space: a finger slab at the grasp more than
 //!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1.
 //!   The gap search places a finger beyond an object's shadow where the
@@ -131,6 +132,11 @@ pub struct Candidate {
     pub opening: f64,
     /// How far the fingers reach below the handle's top (m).
     pub grasp_depth: f64,
+    /// How far the handle's top stands above c along n (m): c lies on the
+    /// segment's mean surface, which on a curved face is below its top, and
+    /// `grasp_depth` is measured from the top.
+    #[serde(default)]
+    pub top: f64,
     /// Distance of c from its segment's centroid, in the surface (m).
     pub centre_offset: f64,
     /// l+ and l- (px), when both were fitted.
@@ -409,6 +415,7 @@ fn candidate(
         },
         opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
         grasp_depth: h.grasp_depth,
+        top: h.top,
         centre_offset: {
             let d = c - segment.centroid;
             (d - f.normal * d.dot(&f.normal)).norm()

@@ -6,12 +6,16 @@ use crate::sim::trial::Grasp;
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// How far short of the free depth the gap test found the fingertips stop (m):
-/// they must not graze what limited that depth.
-pub const TIP_CLEARANCE: f64 = 0.005;
+/// they must not graze what limited that depth, nor the palm a top the
+/// fingers reach their full length below. Measured from the handle's top
+/// (the highest point of the finger strip, as the gap test measures), about
+/// a sensor noise sigma and two pixels' footprint.
+pub const TIP_CLEARANCE: f64 = 0.002;
 
 /// The world-frame grasp of a handle: the fingertips go down the approach
-/// from c by the depth the gap test found free (at most l), less a clearance,
-/// with the hand opened as far as the handle says (not the full d).
+/// from the handle's top by the depth the gap test found free (at most l),
+/// less a clearance, with the hand opened as far as the handle says (not the
+/// full d).
 pub fn grasp_from_handle(
     handle: &Candidate,
     world_from_camera: &Isometry3<f64>,
@@ -20,7 +24,7 @@ pub fn grasp_from_handle(
     let approach = world_from_camera.rotation * Vector3::from(handle.approach);
     let closing = world_from_camera.rotation * Vector3::from(handle.closing);
     let center = world_from_camera * Point3::from(Vector3::from(handle.center));
-    let depth = (handle.grasp_depth.min(hand.finger_length) - TIP_CLEARANCE).max(0.0);
+    let depth = handle.grasp_depth.min(hand.finger_length) - TIP_CLEARANCE - handle.top;
     let tip = center.coords + approach * depth;
     Grasp {
         tip: tip.into(),

@@ -46,6 +46,17 @@ pub struct Label {
     pub object: Option<String>,
     /// Opening at contact (m).
     pub width: Option<f64>,
+    /// With a collision: what the open hand meets first.
+    pub collided: Option<Collided>,
+}
+
+/// The part of the open hand that collides, and what with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Collided {
+    /// "palm" or "finger".
+    pub part: String,
+    /// The body it enters, by name (None: the table).
+    pub body: Option<String>,
 }
 
 /// Labels `grasp` in `scene` with friction coefficient `mu`.
@@ -55,6 +66,7 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         failure: Some(failure),
         object: None,
         width: None,
+        collided: None,
     };
     let Some(hand) = OpenHand::new(&scene.gripper, grasp) else {
         return fail(LabelFailure::Collision);
@@ -76,8 +88,14 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         .chain(std::iter::once((None, Obstacle::Table)))
         .collect();
     // (1) The open hand at the grasp pose.
-    if hand.collides(&obstacles) {
-        return fail(LabelFailure::Collision);
+    if let Some((part, body)) = hand.collides(&obstacles) {
+        return Label {
+            collided: Some(Collided {
+                part: part.to_string(),
+                body: body.map(str::to_string),
+            }),
+            ..fail(LabelFailure::Collision)
+        };
     }
     // (2) Both fingers, closing, meet the same object.
     let [plus, minus] = match hand.close(&obstacles) {
@@ -104,6 +122,7 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         failure: (!antipodal).then_some(LabelFailure::NotAntipodal),
         object: Some(a.to_string()),
         width: Some(width),
+        collided: None,
     }
 }
 
@@ -159,12 +178,21 @@ impl OpenHand {
             * Isometry3::translation(sign * (q + self.thickness / 2.0), 0.0, self.length / 2.0)
     }
 
-    fn collides(&self, obstacles: &[(Option<&str>, Obstacle)]) -> bool {
-        obstacles.iter().any(|(_, ob)| {
-            ob.overlaps_box(self.palm_half, &self.palm)
-                || [1.0, -1.0]
+    /// The first part of the open hand that overlaps an obstacle, and the
+    /// obstacle (its body name; None: the table).
+    fn collides<'a>(
+        &self,
+        obstacles: &[(Option<&'a str>, Obstacle)],
+    ) -> Option<(&'static str, Option<&'a str>)> {
+        obstacles.iter().find_map(|(name, ob)| {
+            if ob.overlaps_box(self.palm_half, &self.palm) {
+                Some(("palm", *name))
+            } else {
+                [1.0, -1.0]
                     .iter()
                     .any(|&s| ob.overlaps_box(self.finger_half, &self.finger_at(s, self.open)))
+                    .then_some(("finger", *name))
+            }
         })
     }
 

@@ -149,13 +149,18 @@ pub fn report_md(s: &Summary) -> String {
 pub fn failure_breakdown(rows: &[CandidateRow]) -> String {
     use std::collections::BTreeMap;
     let mut md = String::from("\n## Failure breakdown\n");
-    let count = |it: &mut dyn Iterator<Item = &str>| {
-        let mut m: BTreeMap<&str, usize> = BTreeMap::new();
+    let count = |it: &mut dyn Iterator<Item = String>| {
+        let mut m: BTreeMap<String, usize> = BTreeMap::new();
         it.for_each(|k| *m.entry(k).or_insert(0) += 1);
         m.iter()
             .map(|(k, v)| format!("{k} {v}"))
             .collect::<Vec<_>>()
             .join(", ")
+    };
+    // A collision names the hand's part and what it meets (palm:target ...).
+    let reason = |r: &CandidateRow| match r.collision_with.as_str() {
+        "" => r.label_reason.clone(),
+        with => format!("{} ({with})", r.label_reason),
     };
     // 45 degrees from straight down separates "from above" from "from the side".
     let from_above = |r: &CandidateRow| r.approach_down >= std::f64::consts::FRAC_1_SQRT_2;
@@ -175,17 +180,12 @@ pub fn failure_breakdown(rows: &[CandidateRow]) -> String {
         md.push_str(&format!(
             "| {stage} | {} | {} | {} | {} | {} |\n",
             kept.len(),
-            count(
-                &mut kept
-                    .iter()
-                    .filter(|r| r.label == 0)
-                    .map(|r| r.label_reason.as_str())
-            ),
+            count(&mut kept.iter().filter(|r| r.label == 0).map(|r| reason(r))),
             count(
                 &mut kept
                     .iter()
                     .filter(|r| r.success == 0)
-                    .map(|r| r.outcome.as_str())
+                    .map(|r| r.outcome.as_str().to_string())
             ),
             share(&|r| from_above(r)),
             share(&|r| !from_above(r)),

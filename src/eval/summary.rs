@@ -45,6 +45,10 @@ pub struct CandidateRow {
     pub approach_down: f64,
     pub label: u8,
     pub label_reason: String,
+    /// With a `collision` label: which part of the open hand meets what
+    /// first, as `palm|finger:table|target|other` (other: another object).
+    #[serde(default)]
+    pub collision_with: String,
     pub outcome: Outcome,
     pub success: u8,
     /// Simulated duration of the trial (ms): deterministic, unlike wall time
@@ -345,6 +349,7 @@ mod tests {
             approach_down: 1.0,
             label: success,
             label_reason: String::new(),
+            collision_with: String::new(),
             outcome: if success == 1 {
                 Outcome::Success
             } else {

@@ -104,6 +104,7 @@ fn candidate(
         radius: g.width / 2.0,
         opening,
         grasp_depth: g.grasp_depth,
+        top: 0.0,
         centre_offset: 0.0,
         lines: None,
         boundary_points: [0, 0],
