@@ -152,3 +152,38 @@ fn the_clutter_removal_section_gates_gsr_and_dr() {
     );
     assert!(!dir.path().join("other").exists());
 }
+
+/// `make nightly` gates against baselines in the repository: both are there
+/// in a fresh clone, recorded on the suites it runs (their content hashes)
+/// with today's default detector configuration, so the gate compares like
+/// with like instead of refusing or comparing another detector.
+#[test]
+fn the_committed_baselines_are_of_the_suites_and_detector_make_nightly_runs() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let makefile = std::fs::read_to_string(root.join("Makefile")).unwrap();
+    let config = edgegrasp::eval::run::EvalConfig::default().detector_config_sha256();
+    for (baseline, suite) in [
+        ("results/baseline.json", "scenes/nightly.toml"),
+        ("results/baseline_clear.json", "scenes/clear_nightly.toml"),
+    ] {
+        assert!(
+            makefile.contains(baseline),
+            "make nightly does not use {baseline}"
+        );
+        let text = std::fs::read_to_string(root.join(baseline))
+            .unwrap_or_else(|e| panic!("{baseline}: {e} (is it tracked by git?)"));
+        let recorded: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let suite = edgegrasp::scene::Suite::from_file(&root.join(suite)).unwrap();
+        assert_eq!(
+            recorded["suite_sha256"],
+            suite.sha256.as_str(),
+            "{baseline}: not recorded on {}",
+            suite.name
+        );
+        assert_eq!(
+            recorded["detector_config_sha256"],
+            config.as_str(),
+            "{baseline}: recorded with another detector configuration; re-record it"
+        );
+    }
+}
