@@ -26,10 +26,10 @@ nightly: deps
 	$(CARGO) build --release
 	./target/release/edgegrasp info
 	./target/release/edgegrasp scene --suite scenes/nightly.toml --preview $(PICTURES)/preview.png --count 24
-	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 12 --out $(PICTURES)/scene_12
-	./target/release/edgegrasp render --scene $(PICTURES)/scene_12/scene.json --out $(PICTURES)/scene_12/frame
-	./target/release/edgegrasp detect --color $(PICTURES)/scene_12/frame/color.png --depth $(PICTURES)/scene_12/frame/depth.png \
-	  --camera $(PICTURES)/scene_12/frame/camera.json --out $(PICTURES)/scene_12/detection --debug $(PICTURES)/scene_12/detection/debug
+	./target/release/edgegrasp scene --suite scenes/nightly.toml --index 112 --out $(PICTURES)/scene_112
+	./target/release/edgegrasp render --scene $(PICTURES)/scene_112/scene.json --out $(PICTURES)/scene_112/frame
+	./target/release/edgegrasp detect --color $(PICTURES)/scene_112/frame/color.png --depth $(PICTURES)/scene_112/frame/depth.png \
+	  --camera $(PICTURES)/scene_112/frame/camera.json --out $(PICTURES)/scene_112/detection --debug $(PICTURES)/scene_112/detection/debug
 	./target/release/edgegrasp nightly --baseline results/baseline.json --out $(OUT) \
 	  --clear scenes/clear_nightly.toml --clear-baseline results/baseline_clear.json
 

@@ -59,6 +59,9 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
         // A consistent rate: k of n with its own Wilson interval.
         let raised = edgegrasp::eval::metrics::wilson((rate * n as f64).round() as u64, n);
         *r = serde_json::to_value(raised).unwrap();
+        // Without per-scene counts the gate falls back to the unpaired test
+        // (raised rates with the old counts would be refused as inconsistent).
+        s.as_object_mut().unwrap().remove("per_scene");
         let path = dir.path().join(format!("{group}_{metric}.json"));
         std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
         path
@@ -185,5 +188,84 @@ fn the_committed_baselines_are_of_the_suites_and_detector_make_nightly_runs() {
             config.as_str(),
             "{baseline}: recorded with another detector configuration; re-record it"
         );
+    }
+}
+
+/// Paired tests see what the unpaired test cannot. On 90 single-object
+/// frames, the detector with the old opening rule (4 mm clearance each side
+/// of the span, so objects nearly as wide as the opening get no handle)
+/// loses success@1 on those frames only: the exact McNemar test on the
+/// discordant frames flags it, while the two-proportion test on the same
+/// counts gives p >= 0.01. An identical re-run (here with one worker) is
+/// never flagged: every paired p is 1.
+#[test]
+fn the_paired_gate_flags_a_worse_detector_the_unpaired_test_misses() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/suites/gate_power.toml"
+    );
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["eval", "--suite", suite, "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let (code, _, err) = edgegrasp(&args);
+        assert_eq!(code, 0, "{name}: {err}");
+        out
+    };
+    let worse_config = dir.path().join("worse.toml");
+    std::fs::write(&worse_config, "opening_clearance = 0.004\n").unwrap();
+    let base = run("base", &[]);
+    let worse = run("worse", &["--config", worse_config.to_str().unwrap()]);
+    let again = run("again", &["--jobs", "1"]);
+    let baseline = base.join("summary.json");
+    let gate = |run: &std::path::Path| {
+        edgegrasp(&[
+            "nightly",
+            "--from-run",
+            run.to_str().unwrap(),
+            "--baseline",
+            baseline.to_str().unwrap(),
+            "--suite",
+            suite,
+        ])
+    };
+    let records = |run: &std::path::Path| -> Vec<serde_json::Value> {
+        serde_json::from_str(&std::fs::read_to_string(run.join("comparison.json")).unwrap())
+            .unwrap()
+    };
+
+    let (code, out, err) = gate(&worse);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("success.at1"), "{err}");
+    let at1 = records(&worse)
+        .into_iter()
+        .find(|r| r["metric"] == "success.at1")
+        .unwrap();
+    assert_eq!(at1["test"], "mcnemar");
+    assert_eq!(at1["regressed"], true);
+    let summary = |run: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap()
+    };
+    let counts = |s: &serde_json::Value| {
+        let r = &s["success"]["at1"];
+        let n = r["n"].as_u64().unwrap();
+        ((r["rate"].as_f64().unwrap() * n as f64).round() as u64, n)
+    };
+    let unpaired =
+        edgegrasp::eval::metrics::drop_p_value(counts(&summary(&base)), counts(&summary(&worse)));
+    assert!(
+        unpaired >= 0.01 && at1["p"].as_f64().unwrap() < 0.01,
+        "unpaired p = {unpaired}, McNemar p = {}",
+        at1["p"]
+    );
+    // The unpaired test needs a larger drop than the paired one.
+    assert!(at1["mdd_unpaired"].as_f64().unwrap() > at1["mdd"].as_f64().unwrap());
+
+    let (code, out, err) = gate(&again);
+    assert_eq!(code, 0, "an identical re-run was flagged: {out}{err}");
+    for r in records(&again) {
+        assert_eq!(r["p"], 1.0, "{r}");
+        assert_eq!(r["regressed"], false, "{r}");
     }
 }

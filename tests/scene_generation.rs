@@ -127,7 +127,8 @@ fn settled_scenes_are_at_rest_without_deep_penetration() {
         check_at_rest(&generate::generate(&smoke, index).unwrap());
     }
     let nightly = Suite::from_file(&suite("nightly.toml")).unwrap();
-    for index in [12, 19, 21] {
+    // Scenes 100-179 are packed, 180-239 piles.
+    for index in [120, 190, 210] {
         let scene = generate::generate(&nightly, index).unwrap();
         assert!(
             scene.objects.len() >= 3,

@@ -218,7 +218,7 @@ fn the_gate_refuses_other_scenes_and_baselines_it_cannot_compare() {
         p
     };
     type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
-    let cases: [(&str, Edit, &str); 4] = [
+    let cases: [(&str, Edit, &str); 5] = [
         (
             "removed.json",
             &|b| {
@@ -242,6 +242,12 @@ fn the_gate_refuses_other_scenes_and_baselines_it_cannot_compare() {
             "no_samples.json",
             &|b| b["precision"]["stage3"]["n"] = serde_json::json!(0),
             "precision.stage3",
+        ),
+        (
+            // A paired test on counts that are not the rate's would gate something else.
+            "per_scene.json",
+            &|b| b["per_scene"]["counts"]["success.at1"][0][0] = serde_json::json!(7),
+            "success.at1",
         ),
     ];
     for (name, f, metric) in cases {

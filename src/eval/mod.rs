@@ -15,6 +15,7 @@ pub mod label;
 pub mod merge;
 pub mod metrics;
 pub mod nightly;
+pub mod paired;
 pub mod plots;
 pub mod replay;
 pub mod report;

@@ -9,6 +9,7 @@
 
 use super::clear::ClearSummary;
 use super::metrics::{Rate, drop_p_value};
+use super::paired::{Counts, Test, minimum_detectable_drop, paired_p};
 use super::run::{EvalConfig, evaluate};
 use super::rundir::RunDir;
 use super::summary::{Crash, Summary};
@@ -32,25 +33,66 @@ pub struct MetricComparison {
     pub now: Rate,
     /// now - baseline (rate).
     pub difference: f64,
+    /// The test that decides: paired (McNemar over frames, permutation over
+    /// scenes) where both runs carry per-scene counts of the same scenes,
+    /// else the unpaired two-proportion test.
+    pub test: Test,
     /// One-sided p-value of the drop.
     pub p: f64,
+    /// The smallest drop (rate) that test flags with 80 % power on the
+    /// baseline's counts, and the unpaired test's beside it; None: not even
+    /// losing every success would be flagged.
+    pub mdd: Option<f64>,
+    pub mdd_unpaired: Option<f64>,
     pub regressed: bool,
+}
+
+/// A row of `comparison.json`: rates and drops as fractions.
+#[derive(Serialize)]
+struct ComparisonRecord<'a> {
+    metric: &'a str,
+    baseline: f64,
+    now: f64,
+    difference: f64,
+    test: Test,
+    p: f64,
+    mdd: Option<f64>,
+    mdd_unpaired: Option<f64>,
+    regressed: bool,
+}
+
+/// `comparison.json`: one record per gated metric.
+pub fn comparison_json(rows: &[MetricComparison]) -> Vec<u8> {
+    let records: Vec<ComparisonRecord> = rows
+        .iter()
+        .map(|r| ComparisonRecord {
+            metric: &r.metric,
+            baseline: r.baseline.rate,
+            now: r.now.rate,
+            difference: r.difference,
+            test: r.test,
+            p: r.p,
+            mdd: r.mdd,
+            mdd_unpaired: r.mdd_unpaired,
+            regressed: r.regressed,
+        })
+        .collect();
+    let mut json = serde_json::to_vec_pretty(&records).expect("comparisons serialise");
+    json.push(b'\n');
+    json
+}
+
+/// A metric's own seed for the permutation test and the power search (FNV-1a of its name).
+fn seed_of(metric: &str) -> u64 {
+    metric.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// The gated metrics of a summary by name: `precision.stage1`, `success.at1`,
 /// ..., `coverage`.
 pub fn metrics(s: &Summary) -> BTreeMap<String, Rate> {
-    let group = |name: &str, rates: &BTreeMap<String, Rate>| {
-        rates
-            .iter()
-            .map(|(k, r)| (format!("{name}.{k}"), *r))
-            .collect::<Vec<_>>()
-    };
-    group("precision", &s.precision)
-        .into_iter()
-        .chain(group("success", &s.success))
-        .chain(std::iter::once(("coverage".to_string(), s.coverage)))
-        .collect()
+    super::summary::gated(&s.precision, &s.success, s.coverage)
 }
 
 /// Checks that a baseline was recorded on the scenes of `suite` and that
@@ -81,9 +123,42 @@ pub fn check_baseline(
     let measured = metrics(&super::summary::summarize(suite, &[], Vec::new()));
     let recorded = metrics(base);
     check_same_metrics(&recorded, &measured, baseline_path)?;
-    for (name, r) in recorded {
+    for (name, r) in &recorded {
         r.check()
             .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
+    }
+    check_per_scene(base, &recorded, baseline_path)
+}
+
+/// The per-scene counts a summary carries add up to its rates, scene for
+/// scene: a paired test on counts that are not the rate's would gate
+/// something else.
+fn check_per_scene(summary: &Summary, rates: &BTreeMap<String, Rate>, path: &Path) -> Result<()> {
+    let Some(ps) = &summary.per_scene else {
+        return Ok(());
+    };
+    for (name, r) in rates {
+        let counts = ps.counts.get(name).ok_or_else(|| {
+            Error::input(
+                path,
+                format!("per_scene lacks {name}, which the summary rates"),
+            )
+        })?;
+        let (k, n) = counts
+            .iter()
+            .fold((0u64, 0u64), |(k, n), c| (k + c[0], n + c[1]));
+        if counts.len() != ps.scenes.len() || (k, n) != (r.successes(), r.n) {
+            return Err(Error::input(
+                path,
+                format!(
+                    "per_scene counts of {name} ({k} of {n} over {} scenes) disagree with its rate ({} of {} over {} scenes)",
+                    counts.len(),
+                    r.successes(),
+                    r.n,
+                    ps.scenes.len()
+                ),
+            ));
+        }
     }
     Ok(())
 }
@@ -112,7 +187,8 @@ fn check_same_metrics(
 
 /// Compares every gated metric. The two summaries must carry the same
 /// metrics, and each must be comparable (an error of the gate, exit 1, when
-/// this run measured nothing).
+/// this run measured nothing). Rates are paired scene by scene where both
+/// summaries hold per-scene counts of the same scenes.
 pub fn compare(
     baseline: &Summary,
     now: &Summary,
@@ -120,19 +196,51 @@ pub fn compare(
 ) -> Result<Vec<MetricComparison>> {
     let (base, cur) = (metrics(baseline), metrics(now));
     check_same_metrics(&base, &cur, baseline_path)?;
+    let pairs = match (&baseline.per_scene, &now.per_scene) {
+        (Some(b), Some(n)) if b.scenes == n.scenes => Some((b, n)),
+        _ => None,
+    };
     base.iter()
-        .map(|(name, b)| compare_rate(name, b, &cur[name], baseline_path))
+        .map(|(name, b)| {
+            let paired = pairs.and_then(|(pb, pn)| {
+                Some((
+                    pb.counts.get(name)?.as_slice(),
+                    pn.counts.get(name)?.as_slice(),
+                ))
+            });
+            compare_rate(name, b, &cur[name], paired, baseline_path)
+        })
         .collect()
 }
 
-/// One gated rate, then and now: an input error when the baseline's is no
-/// proportion, a gate error (exit 1) when this run's cannot be compared.
-fn compare_rate(name: &str, b: &Rate, n: &Rate, baseline_path: &Path) -> Result<MetricComparison> {
+/// One gated rate, then and now (with both runs' per-scene counts where they
+/// pair): an input error when the baseline's is no proportion, a gate error
+/// (exit 1) when this run's cannot be compared.
+fn compare_rate(
+    name: &str,
+    b: &Rate,
+    n: &Rate,
+    paired: Option<(&Counts, &Counts)>,
+    baseline_path: &Path,
+) -> Result<MetricComparison> {
     b.check()
         .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
     n.check()
         .map_err(|m| Error::Regression(format!("{name} cannot be compared: {m}")))?;
-    let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
+    let seed = seed_of(name);
+    let (test, p, mdd, mdd_unpaired) = match paired {
+        Some((pb, pn)) => {
+            let (test, p) = paired_p(pb, pn, seed);
+            let (mdd, unpaired) = minimum_detectable_drop(pb, MIN_DROP, MAX_P, seed);
+            (test, p, mdd, unpaired)
+        }
+        None => {
+            let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
+            let whole = [[b.successes(), b.n]];
+            let (_, unpaired) = minimum_detectable_drop(&whole, MIN_DROP, MAX_P, seed);
+            (Test::Unpaired, p, unpaired, unpaired)
+        }
+    };
     if p.is_nan() {
         return Err(Error::Regression(format!(
             "{name}: the drop test gave no p-value"
@@ -144,7 +252,10 @@ fn compare_rate(name: &str, b: &Rate, n: &Rate, baseline_path: &Path) -> Result<
         baseline: *b,
         now: *n,
         difference,
+        test,
         p,
+        mdd,
+        mdd_unpaired,
         regressed: -difference > MIN_DROP && p < MAX_P,
     })
 }
@@ -160,7 +271,7 @@ pub fn compare_clear(
         ("clear.dr", baseline.dr, now.dr),
     ]
     .iter()
-    .map(|(name, b, n)| compare_rate(name, b, n, baseline_path))
+    .map(|(name, b, n)| compare_rate(name, b, n, None, baseline_path))
     .collect()
 }
 
@@ -207,19 +318,34 @@ pub fn read_clear_baseline(path: &Path) -> Result<ClearSummary> {
 
 /// The comparison as a markdown table, crashed scenes with their error kind below.
 pub fn markdown(rows: &[MetricComparison], crashed: &[Crash]) -> String {
-    let mut md =
-        String::from("| metric | baseline | now | difference | p | |\n|---|---|---|---|---|---|\n");
+    let pts = |d: Option<f64>| d.map_or("-".to_string(), |d| format!("{:.1} pts", 100.0 * d));
+    let mut md = String::from(
+        "| metric | baseline | now | difference | test | p | smallest drop it sees (80 % power) | unpaired test's | |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
     for r in rows {
         md.push_str(&format!(
-            "| {} | {} | {} | {:+.1} pts | {:.4} | {} |\n",
+            "| {} | {} | {} | {:+.1} pts | {} | {:.4} | {} | {} | {} |\n",
             r.metric,
             r.baseline,
             r.now,
             100.0 * r.difference,
+            match r.test {
+                Test::Mcnemar => "McNemar (frames)",
+                Test::Permutation => "permutation (scenes)",
+                Test::Unpaired => "two-proportion",
+            },
             r.p,
+            pts(r.mdd),
+            pts(r.mdd_unpaired),
             if r.regressed { "REGRESSION" } else { "" }
         ));
     }
+    md.push_str(&format!(
+        "\nA metric regresses when it drops by more than {:.0} points with one-sided p < {MAX_P}. \
+         The smallest drop each test sees is simulated on the baseline's own counts \
+         (each success lost with the same probability); a smaller real drop can pass unseen.\n",
+        100.0 * MIN_DROP
+    ));
     if !crashed.is_empty() {
         md.push_str("\n| crashed scene | error kind | message |\n|---|---|---|\n");
         for c in crashed {
@@ -378,6 +504,7 @@ fn verdict(
     let md = markdown(rows, crashed);
     crate::out!("{md}");
     dir.write("comparison.md", md.as_bytes())?;
+    dir.write("comparison.json", &comparison_json(rows))?;
     dir.publish()?;
     let regressed: Vec<&str> = rows
         .iter()

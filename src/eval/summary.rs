@@ -180,6 +180,71 @@ pub struct Summary {
     /// Set on a shard's run (`eval --shard K/N`): which scenes it holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<super::run::Shard>,
+    /// Every gated rate scene by scene, for the nightly gate's paired tests
+    /// (absent from summaries written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub per_scene: Option<PerScene>,
+}
+
+/// The gated rates of a run scene by scene: what a paired test needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerScene {
+    /// The scenes' indices, in the order of the counts.
+    pub scenes: Vec<usize>,
+    /// Per gated rate (named as [`gated`] names it): `[k, n]` per scene.
+    pub counts: BTreeMap<String, Vec<[u64; 2]>>,
+}
+
+/// The rates the nightly gate compares, by name: `precision.stage1`, ...,
+/// `success.at1`, ..., `coverage`.
+pub fn gated(
+    precision: &BTreeMap<String, Rate>,
+    success: &BTreeMap<String, Rate>,
+    coverage: Rate,
+) -> BTreeMap<String, Rate> {
+    let group = |name: &str, rates: &BTreeMap<String, Rate>| {
+        rates
+            .iter()
+            .map(|(k, r)| (format!("{name}.{k}"), *r))
+            .collect::<Vec<_>>()
+    };
+    group("precision", precision)
+        .into_iter()
+        .chain(group("success", success))
+        .chain(std::iter::once(("coverage".to_string(), coverage)))
+        .collect()
+}
+
+/// Precision by stage, success (at1, at5, all) and coverage of these scenes.
+fn headline(results: &[&SceneRecord]) -> (BTreeMap<String, Rate>, BTreeMap<String, Rate>, Rate) {
+    let rows: Vec<&CandidateRow> = results.iter().flat_map(|s| &s.rows).collect();
+    let top5: Vec<&CandidateRow> = rows
+        .iter()
+        .copied()
+        .filter(|r| r.rank.is_some_and(|k| k <= 5))
+        .collect();
+    let success = BTreeMap::from([
+        ("at1".to_string(), frame_rate(results, picks)),
+        ("at5".to_string(), rate(&top5, |r| r.success == 1)),
+        ("all".to_string(), rate(&rows, |r| r.success == 1)),
+    ]);
+    (precision(&rows), success, frame_rate(results, covers))
+}
+
+/// Each scene's gated rates as counts.
+fn per_scene(results: &[SceneRecord]) -> PerScene {
+    let mut counts: BTreeMap<String, Vec<[u64; 2]>> = BTreeMap::new();
+    for s in results {
+        let (p, sr, c) = headline(&[s]);
+        for (name, r) in gated(&p, &sr, c) {
+            counts.entry(name).or_default().push([r.successes(), r.n]);
+        }
+    }
+    PerScene {
+        scenes: results.iter().map(|s| s.index).collect(),
+        counts,
+    }
 }
 
 fn rate(rows: &[&CandidateRow], pick: impl Fn(&CandidateRow) -> bool) -> Rate {
@@ -234,11 +299,7 @@ pub fn summarize_as(
     let frames = results.len();
     // success@1 over every frame: a frame without a valid handle is a failed pick.
     let acting = results.iter().filter(|s| !s.rows.is_empty()).count();
-    let top5: Vec<&CandidateRow> = rows
-        .iter()
-        .copied()
-        .filter(|r| r.rank.is_some_and(|k| k <= 5))
-        .collect();
+    let (by_stage, success, coverage) = headline(&all);
     let mut outcomes = BTreeMap::new();
     for r in &rows {
         *outcomes.entry(r.outcome.as_str().to_string()).or_insert(0) += 1;
@@ -303,19 +364,16 @@ pub fn summarize_as(
         frames_without_hypotheses: frames - acting,
         crashed,
         candidates: rows.len(),
-        precision: precision(&rows),
-        success: BTreeMap::from([
-            ("at1".to_string(), frame_rate(&all, picks)),
-            ("at5".to_string(), rate(&top5, |r| r.success == 1)),
-            ("all".to_string(), rate(&rows, |r| r.success == 1)),
-        ]),
-        coverage: frame_rate(&all, covers),
+        precision: by_stage,
+        success,
+        coverage,
         outcomes,
         per_object,
         timing_ms,
         engine: Default::default(),
         engines: super::engines::summarize(&rows, &drifts),
         shard: None,
+        per_scene: (!results.is_empty()).then(|| per_scene(results)),
     }
 }
 
