@@ -316,6 +316,49 @@ pub fn eval(
     crashes(&summary.crashed)
 }
 
+/// `stability`: the suite under `seeds` suite seeds; stability.md, .json, .png in `out`.
+pub fn stability(
+    suite_path: &Path,
+    out: &Path,
+    kind: DetectorKind,
+    config: Option<&Path>,
+    jobs: Option<usize>,
+    seeds: usize,
+) -> Result<()> {
+    use crate::eval::stability::{markdown, stability};
+    if !(2..=100).contains(&seeds) {
+        return Err(Error::Usage(format!(
+            "--seeds must be within 2..=100 (a spread needs two), got {seeds}"
+        )));
+    }
+    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let t = std::time::Instant::now();
+    let s = pool.install(|| {
+        stability(&suite, &eval, seeds, |seed, summary| {
+            crate::outln!(
+                "seed {seed}: success@1 {}, precision stage3 {} ({:.0} s)",
+                summary.success["at1"],
+                summary.precision["stage3"],
+                t.elapsed().as_secs_f64()
+            );
+        })
+    })?;
+    let md = markdown(&s);
+    let mut json = serde_json::to_vec_pretty(&s).expect("stability serialises");
+    json.push(b'\n');
+    let files = write_files_atomically(
+        out,
+        &[
+            ("stability.md", md.clone().into_bytes()),
+            ("stability.json", json),
+            ("stability.png", crate::eval::plots::stability_plot(&s)?),
+        ],
+    )?;
+    crate::outln!("{md}");
+    print_files(&files);
+    Ok(())
+}
+
 /// `merge`: shard run folders into one run folder.
 pub fn merge(shards: &[std::path::PathBuf], out: &Path) -> Result<()> {
     let t = std::time::Instant::now();

@@ -168,6 +168,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Seed stability: the suite under K suite seeds (new scenes of the same mix), each
+    /// metric's spread across seeds beside its Wilson interval: stability.md, .json, .png.
+    Stability {
+        #[command(flatten)]
+        run: RunArgs,
+        /// How many suite seeds: the suite's own, then seed + 1, ...
+        #[arg(long, default_value_t = 5)]
+        seeds: usize,
+    },
     /// Cost-weight sweep over the (w1, w2, w3) simplex from a run's candidates.csv.
     Sweep {
         /// An eval output folder.
@@ -348,6 +357,14 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
+        Command::Stability { run: a, seeds } => commands::stability(
+            &a.suite,
+            &a.out,
+            a.detector,
+            a.config.as_deref(),
+            a.jobs,
+            seeds,
+        ),
         Command::Nightly {
             from_run: Some(run),
             baseline,

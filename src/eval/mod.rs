@@ -3,6 +3,7 @@
 //! summary (`summary`), the report and plots, experiments from a run's rows
 //! (`experiments`: ablation, weight sweep), the nightly gate (`nightly`),
 //! clutter removal (`clear`: rounds of grasps on a world that carries over),
+//! paired tests and their power (`paired`), seed stability (`stability`),
 //! rates with intervals (`metrics`) and run folders (`rundir`).
 
 pub mod checkpoint;
@@ -21,4 +22,5 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod rundir;
+pub mod stability;
 pub mod summary;

@@ -349,3 +349,75 @@ pub fn depth_width_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
     }
     png(&buf)
 }
+
+/// `stability.png`: each metric under each seed (a dot with its Wilson
+/// interval, seeds side by side), so the spread across seeds can be set
+/// against the intervals' width at a glance.
+pub fn stability_plot(s: &super::stability::Stability) -> Result<Vec<u8>> {
+    font();
+    let mut buf = vec![0u8; (3 * W * H) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let groups = s.metrics.len().max(1) as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{}: {} seeds, each with its Wilson 95 %",
+                    s.suite,
+                    s.seeds.len()
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0f64..groups, 0.0f64..105.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("%")
+            .draw()
+            .map_err(err)?;
+        for (k, m) in s.metrics.iter().enumerate() {
+            let seeds = m.rates.len().max(1) as f64;
+            for (j, r) in m.rates.iter().enumerate() {
+                let x = k as f64 + 0.2 + 0.6 * (j as f64 + 0.5) / seeds;
+                chart
+                    .draw_series(std::iter::once(ErrorBar::new_vertical(
+                        x,
+                        100.0 * r.lo,
+                        100.0 * r.rate,
+                        100.0 * r.hi,
+                        BLUE.stroke_width(2),
+                        6,
+                    )))
+                    .map_err(err)?;
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![
+                        (k as f64 + 0.15, 100.0 * m.mean),
+                        (k as f64 + 0.85, 100.0 * m.mean),
+                    ],
+                    RED.stroke_width(2),
+                )))
+                .map_err(err)?;
+            let label = m
+                .metric
+                .replace("precision.", "prec. ")
+                .replace("success.", "succ. ");
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label,
+                    (k as f64 + 0.5, -2.0),
+                    centred(12),
+                )))
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    png(&buf)
+}
