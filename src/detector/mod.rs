@@ -40,7 +40,11 @@
 //!   width, axes within 10 deg) get no rank. `ablate` and `sweep` use the
 //!   same function (`cost::rank`).
 //! - The handle carries its pre-grasp opening (width + 2 gap margins, at most d;
-//!   the width fits d with `opening_clearance` each side).
+//!   the width fits d with `opening_clearance` each side, so an object
+//!   nearly as wide as d is taken with the hand fully open). It also carries
+//!   its top (how far the strip's highest point stands above c along n):
+//!   c lies on the segment's mean surface, below the top of a curved face,
+//!   and the grasp depth is measured from the top (`eval::grasp`).
 //! - Unseen space: a finger slab at the grasp more than
 //!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1.
 //!   The gap search places a finger beyond an object's shadow where the
