@@ -131,6 +131,21 @@ fn the_clutter_removal_section_gates_gsr_and_dr() {
         out.contains("| clear.gsr |") && out.contains("| clear.dr |"),
         "{out}"
     );
+    // Rounds pair with rounds: the identical re-run's GSR and DR have p = 1.
+    let same: Vec<serde_json::Value> = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("same/comparison.json")).unwrap(),
+    )
+    .unwrap();
+    for r in same
+        .iter()
+        .filter(|r| r["metric"].as_str().unwrap().starts_with("clear."))
+    {
+        assert_eq!(
+            (&r["test"], &r["p"]),
+            (&"permutation".into(), &1.0.into()),
+            "{r}"
+        );
+    }
 
     // A baseline that cleared every object of 1000 placed: today's DR is a
     // significant drop.
@@ -138,6 +153,8 @@ fn the_clutter_removal_section_gates_gsr_and_dr() {
         serde_json::from_str(&std::fs::read_to_string(&clear_base).unwrap()).unwrap();
     assert!(s["dr"]["rate"].as_f64().unwrap() < 0.9, "{}", s["dr"]);
     s["dr"] = serde_json::to_value(edgegrasp::eval::metrics::wilson(1000, 1000)).unwrap();
+    // Rounds of their own it has not: the unpaired test decides.
+    s.as_object_mut().unwrap().remove("per_round");
     let high = dir.path().join("high.json");
     std::fs::write(&high, serde_json::to_vec(&s).unwrap()).unwrap();
     let (code, out, err) = nightly_with_clear(dir.path(), "drop", false, &high);

@@ -322,6 +322,10 @@ pub struct ClearSummary {
     pub crashed: Vec<Crash>,
     /// round: wall time of a round; detect: of a detection.
     pub timing_ms: BTreeMap<String, Spread>,
+    /// GSR and DR round by round, for the nightly gate's paired test
+    /// (absent from summaries written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub per_round: Option<crate::eval::summary::PerScene>,
 }
 
 /// The summary of finished rounds.
@@ -397,6 +401,27 @@ pub fn summarize_as(meta: &ClearMeta, rounds: &[Round], crashed: Vec<Crash>) -> 
         ended,
         crashed,
         timing_ms,
+        per_round: (!rounds.is_empty()).then(|| per_round(rounds)),
+    }
+}
+
+/// Each round's successful attempts of its attempts (`clear.gsr`) and
+/// objects cleared of those placed (`clear.dr`).
+fn per_round(rounds: &[Round]) -> crate::eval::summary::PerScene {
+    let gsr = rounds
+        .iter()
+        .map(|r| {
+            let won = r.attempts.iter().filter(|a| a.success == 1).count();
+            [won as u64, r.attempts.len() as u64]
+        })
+        .collect();
+    let dr = rounds
+        .iter()
+        .map(|r| [r.cleared as u64, r.placed as u64])
+        .collect();
+    crate::eval::summary::PerScene {
+        scenes: rounds.iter().map(|r| r.index).collect(),
+        counts: BTreeMap::from([("clear.gsr".to_string(), gsr), ("clear.dr".to_string(), dr)]),
     }
 }
 

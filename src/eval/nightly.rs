@@ -127,14 +127,18 @@ pub fn check_baseline(
         r.check()
             .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
     }
-    check_per_scene(base, &recorded, baseline_path)
+    check_per_scene(base.per_scene.as_ref(), &recorded, baseline_path)
 }
 
-/// The per-scene counts a summary carries add up to its rates, scene for
-/// scene: a paired test on counts that are not the rate's would gate
+/// The per-scene (or per-round) counts a summary carries add up to its
+/// rates: a paired test on counts that are not the rate's would gate
 /// something else.
-fn check_per_scene(summary: &Summary, rates: &BTreeMap<String, Rate>, path: &Path) -> Result<()> {
-    let Some(ps) = &summary.per_scene else {
+fn check_per_scene(
+    per_scene: Option<&super::summary::PerScene>,
+    rates: &BTreeMap<String, Rate>,
+    path: &Path,
+) -> Result<()> {
+    let Some(ps) = per_scene else {
         return Ok(());
     };
     for (name, r) in rates {
@@ -266,12 +270,24 @@ pub fn compare_clear(
     now: &ClearSummary,
     baseline_path: &Path,
 ) -> Result<Vec<MetricComparison>> {
+    let pairs = match (&baseline.per_round, &now.per_round) {
+        (Some(b), Some(n)) if b.scenes == n.scenes => Some((b, n)),
+        _ => None,
+    };
     [
         ("clear.gsr", baseline.gsr, now.gsr),
         ("clear.dr", baseline.dr, now.dr),
     ]
     .iter()
-    .map(|(name, b, n)| compare_rate(name, b, n, None, baseline_path))
+    .map(|(name, b, n)| {
+        let paired = pairs.and_then(|(pb, pn)| {
+            Some((
+                pb.counts.get(*name)?.as_slice(),
+                pn.counts.get(*name)?.as_slice(),
+            ))
+        });
+        compare_rate(name, b, n, paired, baseline_path)
+    })
     .collect()
 }
 
@@ -305,7 +321,11 @@ fn check_clear_baseline(
         r.check()
             .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
     }
-    Ok(())
+    let rates = BTreeMap::from([
+        ("clear.gsr".to_string(), base.gsr),
+        ("clear.dr".to_string(), base.dr),
+    ]);
+    check_per_scene(base.per_round.as_ref(), &rates, baseline_path)
 }
 
 /// Reads a clutter-removal baseline (a `clear` run's `summary.json`).
