@@ -113,6 +113,29 @@ type Chart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// A chart of `groups` metrics side by side on a 0-105 % axis, captioned.
+fn percent_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    groups: usize,
+) -> Result<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0f64..groups.max(1) as f64, 0.0f64..105.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_desc("%")
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// Sans-serif of `size` px, centred on its position, top down.
 fn centred(size: u32) -> TextStyle<'static> {
     ("sans-serif", size)
@@ -149,24 +172,11 @@ pub fn compare_plot(rows: &[ComparedMetric], a: &str, b: &str) -> Result<Vec<u8>
     {
         let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let groups = rows.len().max(1) as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("A = {a} (blue), B = {b} (red); Wilson 95 %; ticks: the paper"),
-                ("sans-serif", 20),
-            )
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0f64..groups, 0.0f64..105.0)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(0)
-            .y_desc("%")
-            .draw()
-            .map_err(err)?;
+        let mut chart = percent_chart(
+            &root,
+            &format!("A = {a} (blue), B = {b} (red); Wilson 95 %; ticks: the paper"),
+            rows.len(),
+        )?;
         for (k, r) in rows.iter().enumerate() {
             for (rate, paper, colour, dx) in
                 [(&r.a, r.paper_a, BLUE, -0.2), (&r.b, r.paper_b, RED, 0.2)]
@@ -359,28 +369,15 @@ pub fn stability_plot(s: &super::stability::Stability) -> Result<Vec<u8>> {
     {
         let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let groups = s.metrics.len().max(1) as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "{}: {} seeds, each with its Wilson 95 %",
-                    s.suite,
-                    s.seeds.len()
-                ),
-                ("sans-serif", 20),
-            )
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0f64..groups, 0.0f64..105.0)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(0)
-            .y_desc("%")
-            .draw()
-            .map_err(err)?;
+        let mut chart = percent_chart(
+            &root,
+            &format!(
+                "{}: {} seeds, each with its Wilson 95 %",
+                s.suite,
+                s.seeds.len()
+            ),
+            s.metrics.len(),
+        )?;
         for (k, m) in s.metrics.iter().enumerate() {
             let seeds = m.rates.len().max(1) as f64;
             for (j, r) in m.rates.iter().enumerate() {
