@@ -2,18 +2,15 @@
 //! `eval` writes; `merge` refuses shards that are not one run, or do not
 //! cover it exactly once.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The binary's exit code and stderr.
 fn edgegrasp(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    let (code, _, err) = common::edgegrasp(args);
+    (code, err)
 }
 
 fn eval(suite: &Path, out: &Path, shard: Option<&str>) {

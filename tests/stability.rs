@@ -4,17 +4,12 @@
 //! columns are the arithmetic of the per-seed rates, and a second run writes
 //! the same stability.json.
 
-use std::process::Command;
+mod common;
 
+/// The binary's exit code and stderr.
 fn edgegrasp(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_edgegrasp"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    let (code, _, err) = common::edgegrasp(args);
+    (code, err)
 }
 
 #[test]
@@ -22,15 +17,18 @@ fn three_seeds_spread_as_their_rates_say_and_the_first_is_the_suites_own() {
     let dir = tempfile::tempdir().unwrap();
     let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
     let out = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    let (code, err) = edgegrasp(&[
-        "stability",
-        "--suite",
-        suite,
-        "--seeds",
-        "3",
-        "--out",
-        &out("s"),
-    ]);
+    let stability = |seeds: &str, name: &str| {
+        edgegrasp(&[
+            "stability",
+            "--suite",
+            suite,
+            "--seeds",
+            seeds,
+            "--out",
+            &out(name),
+        ])
+    };
+    let (code, err) = stability("3", "s");
     assert_eq!(code, 0, "{err}");
     let (code, err) = edgegrasp(&["eval", "--suite", suite, "--out", &out("eval")]);
     assert_eq!(code, 0, "{err}");
@@ -71,27 +69,11 @@ fn three_seeds_spread_as_their_rates_say_and_the_first_is_the_suites_own() {
     assert!(moved, "three seeds gave the same scenes: {s}");
     assert!(dir.path().join("s/stability.png").exists());
 
-    let (code, err) = edgegrasp(&[
-        "stability",
-        "--suite",
-        suite,
-        "--seeds",
-        "3",
-        "--out",
-        &out("t"),
-    ]);
+    let (code, err) = stability("3", "t");
     assert_eq!(code, 0, "{err}");
     assert_eq!(read(dir.path().join("t/stability.json")), s);
 
-    let (code, err) = edgegrasp(&[
-        "stability",
-        "--suite",
-        suite,
-        "--seeds",
-        "1",
-        "--out",
-        &out("u"),
-    ]);
+    let (code, err) = stability("1", "u");
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--seeds"), "{err}");
 }

@@ -9,10 +9,10 @@
 
 use super::clear::ClearSummary;
 use super::metrics::{Rate, drop_p_value};
-use super::paired::{Counts, Test, minimum_detectable_drop, paired_p};
+use super::paired::{Counts, Test, minimum_detectable_drop, paired_p, totals};
 use super::run::{EvalConfig, evaluate};
 use super::rundir::RunDir;
-use super::summary::{Crash, Summary};
+use super::summary::{Crash, PerScene, Summary};
 use crate::baselines::DetectorKind;
 use crate::error::{Error, Result};
 use crate::scene::Suite;
@@ -134,7 +134,7 @@ pub fn check_baseline(
 /// rates: a paired test on counts that are not the rate's would gate
 /// something else.
 fn check_per_scene(
-    per_scene: Option<&super::summary::PerScene>,
+    per_scene: Option<&PerScene>,
     rates: &BTreeMap<String, Rate>,
     path: &Path,
 ) -> Result<()> {
@@ -148,9 +148,7 @@ fn check_per_scene(
                 format!("per_scene lacks {name}, which the summary rates"),
             )
         })?;
-        let (k, n) = counts
-            .iter()
-            .fold((0u64, 0u64), |(k, n), c| (k + c[0], n + c[1]));
+        let (k, n) = totals(counts);
         if counts.len() != ps.scenes.len() || (k, n) != (r.successes(), r.n) {
             return Err(Error::input(
                 path,
@@ -200,21 +198,28 @@ pub fn compare(
 ) -> Result<Vec<MetricComparison>> {
     let (base, cur) = (metrics(baseline), metrics(now));
     check_same_metrics(&base, &cur, baseline_path)?;
-    let pairs = match (&baseline.per_scene, &now.per_scene) {
-        (Some(b), Some(n)) if b.scenes == n.scenes => Some((b, n)),
-        _ => None,
-    };
     base.iter()
         .map(|(name, b)| {
-            let paired = pairs.and_then(|(pb, pn)| {
-                Some((
-                    pb.counts.get(name)?.as_slice(),
-                    pn.counts.get(name)?.as_slice(),
-                ))
-            });
+            let paired = paired_counts(baseline.per_scene.as_ref(), now.per_scene.as_ref(), name);
             compare_rate(name, b, &cur[name], paired, baseline_path)
         })
         .collect()
+}
+
+/// Both runs' per-scene counts of `metric`, where they hold it for the same scenes.
+fn paired_counts<'a>(
+    base: Option<&'a PerScene>,
+    now: Option<&'a PerScene>,
+    metric: &str,
+) -> Option<(&'a Counts, &'a Counts)> {
+    let (b, n) = (base?, now?);
+    if b.scenes != n.scenes {
+        return None;
+    }
+    Some((
+        b.counts.get(metric)?.as_slice(),
+        n.counts.get(metric)?.as_slice(),
+    ))
 }
 
 /// One gated rate, then and now (with both runs' per-scene counts where they
@@ -235,14 +240,14 @@ fn compare_rate(
     let (test, p, mdd, mdd_unpaired) = match paired {
         Some((pb, pn)) => {
             let (test, p) = paired_p(pb, pn, seed);
-            let (mdd, unpaired) = minimum_detectable_drop(pb, MIN_DROP, MAX_P, seed);
-            (test, p, mdd, unpaired)
+            let mdd = |t| minimum_detectable_drop(pb, t, MIN_DROP, MAX_P, seed);
+            (test, p, mdd(test), mdd(Test::Unpaired))
         }
         None => {
             let p = drop_p_value((b.successes(), b.n), (n.successes(), n.n));
             let whole = [[b.successes(), b.n]];
-            let (_, unpaired) = minimum_detectable_drop(&whole, MIN_DROP, MAX_P, seed);
-            (Test::Unpaired, p, unpaired, unpaired)
+            let mdd = minimum_detectable_drop(&whole, Test::Unpaired, MIN_DROP, MAX_P, seed);
+            (Test::Unpaired, p, mdd, mdd)
         }
     };
     if p.is_nan() {
@@ -270,22 +275,13 @@ pub fn compare_clear(
     now: &ClearSummary,
     baseline_path: &Path,
 ) -> Result<Vec<MetricComparison>> {
-    let pairs = match (&baseline.per_round, &now.per_round) {
-        (Some(b), Some(n)) if b.scenes == n.scenes => Some((b, n)),
-        _ => None,
-    };
     [
         ("clear.gsr", baseline.gsr, now.gsr),
         ("clear.dr", baseline.dr, now.dr),
     ]
     .iter()
     .map(|(name, b, n)| {
-        let paired = pairs.and_then(|(pb, pn)| {
-            Some((
-                pb.counts.get(*name)?.as_slice(),
-                pn.counts.get(*name)?.as_slice(),
-            ))
-        });
+        let paired = paired_counts(baseline.per_round.as_ref(), now.per_round.as_ref(), name);
         compare_rate(name, b, n, paired, baseline_path)
     })
     .collect()

@@ -59,10 +59,13 @@ pub fn is_frame_rate(counts: &Counts) -> bool {
     counts.iter().all(|c| c[1] == 1)
 }
 
-fn pooled(counts: &[[u64; 2]]) -> f64 {
-    let (k, n) = counts
-        .iter()
-        .fold((0u64, 0u64), |(k, n), c| (k + c[0], n + c[1]));
+/// Successes and trials over all scenes.
+pub fn totals(counts: &Counts) -> (u64, u64) {
+    counts.iter().fold((0, 0), |(k, n), c| (k + c[0], n + c[1]))
+}
+
+fn pooled(counts: &Counts) -> f64 {
+    let (k, n) = totals(counts);
     if n == 0 { 0.0 } else { k as f64 / n as f64 }
 }
 
@@ -127,57 +130,53 @@ fn regress(base: &Counts, q: f64, rng: &mut ChaCha8Rng) -> Vec<[u64; 2]> {
         .collect()
 }
 
-/// The smallest drop (rate) the gate flags with 80 % power on these
-/// baseline counts, paired and unpaired: (paired, unpaired). A drop flags
-/// when it exceeds `min_drop` and the test gives p < `max_p`. None when not
-/// even losing every success would be flagged.
+/// The smallest drop (rate) `test` flags with 80 % power on these baseline
+/// counts. A drop flags when it exceeds `min_drop` and the test gives
+/// p < `max_p`. None when not even losing every success would be flagged.
 pub fn minimum_detectable_drop(
     base: &Counts,
+    test: Test,
     min_drop: f64,
     max_p: f64,
     seed: u64,
-) -> (Option<f64>, Option<f64>) {
+) -> Option<f64> {
     let rate = pooled(base);
-    let (k, n) = base
-        .iter()
-        .fold((0u64, 0u64), |(k, n), c| (k + c[0], n + c[1]));
-    let power = |q: f64, paired: bool| {
+    let (k, n) = totals(base);
+    let power = |q: f64| {
         let mut rng = ChaCha8Rng::seed_from_u64(splitmix64(seed ^ q.to_bits()));
         let flagged = (0..POWER_RUNS)
             .filter(|r| {
                 let now = regress(base, q, &mut rng);
                 let drop = rate - pooled(&now);
-                let p = if !paired {
-                    let kn: u64 = now.iter().map(|c| c[0]).sum();
-                    drop_p_value((k, n), (kn, n))
-                } else if is_frame_rate(base) {
-                    let (a, t) = discordant(base, &now);
-                    mcnemar_p(a, t)
-                } else {
-                    permutation_p(base, &now, POWER_PERMUTATIONS, splitmix64(seed ^ *r as u64))
+                let p = match test {
+                    Test::Unpaired => drop_p_value((k, n), (totals(&now).0, n)),
+                    Test::Mcnemar => {
+                        let (a, t) = discordant(base, &now);
+                        mcnemar_p(a, t)
+                    }
+                    Test::Permutation => {
+                        permutation_p(base, &now, POWER_PERMUTATIONS, splitmix64(seed ^ *r as u64))
+                    }
                 };
                 drop > min_drop && p < max_p
             })
             .count();
         flagged as f64 / POWER_RUNS as f64
     };
-    let search = |paired: bool| {
-        if rate == 0.0 || power(1.0, paired) < 0.8 {
-            return None;
+    if rate == 0.0 || power(1.0) < 0.8 {
+        return None;
+    }
+    // Power grows with q: bisect to 1/256 of the rate.
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..8 {
+        let mid = (lo + hi) / 2.0;
+        if power(mid) >= 0.8 {
+            hi = mid;
+        } else {
+            lo = mid;
         }
-        // Power grows with q: bisect to 1/256 of the rate.
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..8 {
-            let mid = (lo + hi) / 2.0;
-            if power(mid, paired) >= 0.8 {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
-        Some(hi * rate)
-    };
-    (search(true), search(false))
+    }
+    Some(hi * rate)
 }
 
 #[cfg(test)]
@@ -212,8 +211,8 @@ mod tests {
         // 200 frames at 90 %: McNemar needs about 9.5 expected flips for
         // 80 % power, the unpaired test about twice as many.
         let base: Vec<[u64; 2]> = (0..200).map(|i| [u64::from(i % 10 != 0), 1]).collect();
-        let (paired, unpaired) = minimum_detectable_drop(&base, 0.02, 0.01, 1);
-        let (paired, unpaired) = (paired.unwrap(), unpaired.unwrap());
+        let paired = minimum_detectable_drop(&base, Test::Mcnemar, 0.02, 0.01, 1).unwrap();
+        let unpaired = minimum_detectable_drop(&base, Test::Unpaired, 0.02, 0.01, 1).unwrap();
         assert!(paired < 0.07 && paired > 0.03, "paired MDD {paired}");
         assert!(
             unpaired > 1.5 * paired,

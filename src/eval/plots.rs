@@ -42,23 +42,12 @@ pub fn stages_plot(rows: &[CandidateRow]) -> Result<Vec<u8>> {
     {
         let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "Precision and success after each stage (Wilson 95 %)",
-                ("sans-serif", 22),
-            )
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0f64..3.0, 0.0f64..100.0)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(0)
-            .y_desc("%")
-            .draw()
-            .map_err(err)?;
+        let mut chart = percent_chart(
+            &root,
+            ("Precision and success after each stage (Wilson 95 %)", 22),
+            3,
+            100.0,
+        )?;
         let names = ["1: gap", "2: + parallel", "3: + occlusion"];
         for (k, name) in names.iter().enumerate() {
             let kept = survivors(rows, k as u8 + 1);
@@ -113,18 +102,20 @@ type Chart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-/// A chart of `groups` metrics side by side on a 0-105 % axis, captioned.
+/// A chart of `groups` metrics side by side on a 0-`top` % axis, with a
+/// caption of that size (px).
 fn percent_chart<'a, 'b>(
     root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-    caption: &str,
+    (caption, px): (&str, u32),
     groups: usize,
+    top: f64,
 ) -> Result<Chart<'a, 'b>> {
     let mut chart = ChartBuilder::on(root)
-        .caption(caption, ("sans-serif", 20))
+        .caption(caption, ("sans-serif", px))
         .margin(16)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d(0.0f64..groups.max(1) as f64, 0.0f64..105.0)
+        .build_cartesian_2d(0.0f64..groups.max(1) as f64, 0.0f64..top)
         .map_err(err)?;
     chart
         .configure_mesh()
@@ -174,8 +165,12 @@ pub fn compare_plot(rows: &[ComparedMetric], a: &str, b: &str) -> Result<Vec<u8>
         root.fill(&WHITE).map_err(err)?;
         let mut chart = percent_chart(
             &root,
-            &format!("A = {a} (blue), B = {b} (red); Wilson 95 %; ticks: the paper"),
+            (
+                &format!("A = {a} (blue), B = {b} (red); Wilson 95 %; ticks: the paper"),
+                20,
+            ),
             rows.len(),
+            105.0,
         )?;
         for (k, r) in rows.iter().enumerate() {
             for (rate, paper, colour, dx) in
@@ -371,12 +366,16 @@ pub fn stability_plot(s: &super::stability::Stability) -> Result<Vec<u8>> {
         root.fill(&WHITE).map_err(err)?;
         let mut chart = percent_chart(
             &root,
-            &format!(
-                "{}: {} seeds, each with its Wilson 95 %",
-                s.suite,
-                s.seeds.len()
+            (
+                &format!(
+                    "{}: {} seeds, each with its Wilson 95 %",
+                    s.suite,
+                    s.seeds.len()
+                ),
+                20,
             ),
             s.metrics.len(),
+            105.0,
         )?;
         for (k, m) in s.metrics.iter().enumerate() {
             let seeds = m.rates.len().max(1) as f64;

@@ -19,6 +19,11 @@ pub fn edgegrasp_in(args: &[&str], cwd: &std::path::Path) -> (i32, String, Strin
     )
 }
 
+/// Runs the `edgegrasp` binary in the repository root: (exit code, stdout, stderr).
+pub fn edgegrasp(args: &[&str]) -> (i32, String, String) {
+    edgegrasp_in(args, std::path::Path::new(env!("CARGO_MANIFEST_DIR")))
+}
+
 /// A world with a large grey ground plane at z = 0, explicit clip planes and
 /// a purely ambient white headlight, so that every surface renders in exactly
 /// the colour it was given.
