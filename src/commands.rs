@@ -248,8 +248,7 @@ pub fn max_jobs() -> usize {
 pub fn eval(
     suite_path: &Path,
     out: &Path,
-    kind: DetectorKind,
-    config: Option<&Path>,
+    detector: &DetectorChoice,
     jobs: Option<usize>,
     options: EvalOptions,
 ) -> Result<()> {
@@ -259,7 +258,7 @@ pub fn eval(
         shard,
         resume,
     } = options;
-    let (suite, mut eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let (suite, mut eval, pool) = run_setup(suite_path, detector, jobs)?;
     eval.engine = engine;
     let mut dir = RunDir::begin(out)?;
     let key = RunKey {
@@ -312,7 +311,16 @@ pub fn eval(
             e.kappa.map_or("-".into(), |k| format!("{k:.3}"))
         );
     }
+    if !summary.detector_errors.is_empty() {
+        crate::outln!(
+            "detector  {} frames without an answer (first: scene {}: {})",
+            summary.detector_errors.len(),
+            summary.detector_errors[0].scene,
+            summary.detector_errors[0].reason
+        );
+    }
     print_files(&files);
+    external_stopped(&eval)?;
     crashes(&summary.crashed)
 }
 
@@ -320,8 +328,7 @@ pub fn eval(
 pub fn stability(
     suite_path: &Path,
     out: &Path,
-    kind: DetectorKind,
-    config: Option<&Path>,
+    detector: &DetectorChoice,
     jobs: Option<usize>,
     seeds: usize,
 ) -> Result<()> {
@@ -331,7 +338,7 @@ pub fn stability(
             "--seeds must be within 2..=100 (a spread needs two), got {seeds}"
         )));
     }
-    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let (suite, eval, pool) = run_setup(suite_path, detector, jobs)?;
     let t = std::time::Instant::now();
     let s = pool.install(|| {
         stability(&suite, &eval, seeds, |seed, summary| {
@@ -386,13 +393,42 @@ pub fn replay(
     config: Option<&Path>,
     out: &Path,
 ) -> Result<()> {
-    let mut eval = detector_config(kind, config)?;
+    if kind == DetectorKind::External {
+        return Err(Error::Usage(
+            "replay runs the built-in detectors; replay an external detector's grasp from its run's candidates.csv with --detector edge is not possible".into(),
+        ));
+    }
+    let mut eval = detector_config(kind, config, &ExternalOptions::default())?;
     eval.engine = engine;
     crate::eval::replay::replay(scene, candidate, &eval, out)
 }
 
-/// The run's configuration for `kind`, its detector's read from `config`.
-fn detector_config(kind: DetectorKind, config: Option<&Path>) -> Result<run::EvalConfig> {
+/// An external detector as the command line names it.
+#[derive(Clone, Debug, Default)]
+pub struct ExternalOptions {
+    /// `--detector-cmd`: run through the protocol.
+    pub command: Option<String>,
+    /// `--grasps`: grasps computed offline (`eval` only).
+    pub grasps: Option<PathBuf>,
+    /// `--detector-name`.
+    pub name: String,
+    /// `--detector-timeout` (s).
+    pub timeout_s: f64,
+}
+
+/// The run's configuration for `kind`, its detector's read from `config`;
+/// `--detector-cmd` or `--grasps` make it an external detector's.
+pub fn detector_config(
+    kind: DetectorKind,
+    config: Option<&Path>,
+    external: &ExternalOptions,
+) -> Result<run::EvalConfig> {
+    let is_external = external.command.is_some() || external.grasps.is_some();
+    let kind = if is_external {
+        DetectorKind::External
+    } else {
+        kind
+    };
     let mut eval = run::EvalConfig {
         method: kind,
         ..Default::default()
@@ -402,9 +438,72 @@ fn detector_config(kind: DetectorKind, config: Option<&Path>) -> Result<run::Eva
         (DetectorKind::PasPlatt, Some(path)) => {
             eval.pas_platt = crate::baselines::pas_platt::PasPlattConfig::from_file(path)?
         }
+        (DetectorKind::External, Some(_)) => {
+            return Err(Error::Usage(
+                "--config configures the built-in detectors; an external one takes its own settings in --detector-cmd".into(),
+            ));
+        }
         (_, None) => {}
     }
+    if kind == DetectorKind::External {
+        eval.external = Some(external_detector(external)?);
+    }
     Ok(eval)
+}
+
+/// The external detector of the command line, checked.
+fn external_detector(o: &ExternalOptions) -> Result<crate::external::External> {
+    use crate::external::{External, offline::GraspFile};
+    let name_ok = !o.name.is_empty()
+        && o.name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+    if !name_ok {
+        return Err(Error::Usage(format!(
+            "--detector-name must be letters, digits, '_', '-' or '.', got '{}'",
+            o.name
+        )));
+    }
+    match (&o.command, &o.grasps) {
+        (Some(command), None) => {
+            if command.trim().is_empty() {
+                return Err(Error::Usage("--detector-cmd is empty".into()));
+            }
+            if !(o.timeout_s.is_finite() && o.timeout_s > 0.0) {
+                return Err(Error::Usage(format!(
+                    "--detector-timeout must be a positive number of seconds, got {}",
+                    o.timeout_s
+                )));
+            }
+            Ok(External::command(&o.name, command, o.timeout_s))
+        }
+        (None, Some(path)) => Ok(External::file(&o.name, GraspFile::read(path)?)),
+        (Some(_), Some(_)) => Err(Error::Usage(
+            "give --detector-cmd or --grasps, not both".into(),
+        )),
+        (None, None) => Err(Error::Usage(
+            "--detector external needs --detector-cmd (or, with eval, --grasps FILE)".into(),
+        )),
+    }
+}
+
+/// After a run has written its files: exit 3 when its external detector
+/// stopped (it exited twice).
+fn external_stopped(eval: &run::EvalConfig) -> Result<()> {
+    match eval.external.as_ref().and_then(|e| e.stopped()) {
+        Some(why) => Err(Error::External(format!(
+            "{why}; the frames after it are recorded as errors"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Which detector a run runs, as the command line says.
+pub struct DetectorChoice {
+    pub kind: DetectorKind,
+    /// A built-in detector's configuration file.
+    pub config: Option<PathBuf>,
+    pub external: ExternalOptions,
 }
 
 /// What `eval` takes beyond a run over a suite.
@@ -420,8 +519,7 @@ pub struct EvalOptions {
 /// The suite, the run's configuration and the worker pool of `eval` and `clear`.
 fn run_setup(
     suite_path: &Path,
-    kind: DetectorKind,
-    config: Option<&Path>,
+    detector: &DetectorChoice,
     jobs: Option<usize>,
 ) -> Result<(Suite, run::EvalConfig, rayon::ThreadPool)> {
     if let Some(n) = jobs
@@ -433,7 +531,11 @@ fn run_setup(
         )));
     }
     let suite = Suite::from_file(suite_path)?;
-    let eval = detector_config(kind, config)?;
+    let eval = detector_config(
+        detector.kind,
+        detector.config.as_deref(),
+        &detector.external,
+    )?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.unwrap_or(0))
         .build()
@@ -459,12 +561,11 @@ fn crashes(crashed: &[crate::eval::summary::Crash]) -> Result<()> {
 pub fn clear(
     suite_path: &Path,
     out: &Path,
-    kind: DetectorKind,
-    config: Option<&Path>,
+    detector: &DetectorChoice,
     jobs: Option<usize>,
     shard: Option<run::Shard>,
 ) -> Result<()> {
-    let (suite, eval, pool) = run_setup(suite_path, kind, config, jobs)?;
+    let (suite, eval, pool) = run_setup(suite_path, detector, jobs)?;
     let mut dir = RunDir::begin(out)?;
     let rules = crate::eval::clear::ClearRules::default();
     let t = std::time::Instant::now();
@@ -484,6 +585,7 @@ pub fn clear(
         s.ended
     );
     print_files(&files);
+    external_stopped(&eval)?;
     crashes(&s.crashed)
 }
 

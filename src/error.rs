@@ -23,6 +23,9 @@ pub enum Error {
     /// The nightly gate found a significant drop (or a crashed scene).
     #[error("{0}")]
     Regression(String),
+    /// An external detector could not be started, or exited twice.
+    #[error("{0}")]
+    External(String),
     /// Encoding an output (a picture, a CSV) failed.
     #[error("{0}")]
     Output(String),
@@ -54,7 +57,11 @@ impl Error {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
             Error::Regression(_) => 1,
-            Error::MuJoCo(_) | Error::Gl(_) | Error::Io { .. } | Error::Output(_) => 3,
+            Error::MuJoCo(_)
+            | Error::Gl(_)
+            | Error::External(_)
+            | Error::Io { .. }
+            | Error::Output(_) => 3,
         }
     }
 
@@ -66,6 +73,7 @@ impl Error {
             Error::MuJoCo(_) => "mujoco",
             Error::Gl(_) => "gl",
             Error::Regression(_) => "regression",
+            Error::External(_) => "external",
             Error::Output(_) => "output",
             Error::Io { .. } => "io",
         }

@@ -30,6 +30,7 @@ pub mod commands;
 pub mod detector;
 pub mod error;
 pub mod eval;
+pub mod external;
 pub mod files;
 pub mod geometry;
 pub mod gripper;

@@ -35,6 +35,10 @@ struct EvalArgs {
     /// finished (kept in .OUT.checkpoint beside it) and write the same files.
     #[arg(long)]
     resume: bool,
+    /// Grasps an external detector computed offline on `export`'s frames: one
+    /// reply of the protocol a line (implies --detector external).
+    #[arg(long, conflicts_with = "detector_cmd")]
+    grasps: Option<PathBuf>,
 }
 
 /// `clear`: a run over a suite's rounds.
@@ -62,9 +66,48 @@ struct RunArgs {
     /// Configuration of that detector (TOML).
     #[arg(long)]
     config: Option<PathBuf>,
+    #[command(flatten)]
+    external: ExternalArgs,
     /// Worker threads, 1 to 4 per hardware thread (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
+}
+
+/// A detector of your own (README, "Bring your own detector").
+#[derive(Args, Default)]
+struct ExternalArgs {
+    /// An external detector's command line, run by `sh -c` once per worker; it
+    /// answers the JSON-lines protocol on stdin/stdout (implies --detector external).
+    #[arg(long)]
+    detector_cmd: Option<String>,
+    /// The name an external detector's rows and summary carry.
+    #[arg(long, default_value = "external")]
+    detector_name: String,
+    /// Seconds an external detector's reply may take; a later one is that frame's error.
+    #[arg(long, default_value_t = 60.0)]
+    detector_timeout: f64,
+}
+
+impl ExternalArgs {
+    fn options(self, grasps: Option<PathBuf>) -> commands::ExternalOptions {
+        commands::ExternalOptions {
+            command: self.detector_cmd,
+            grasps,
+            name: self.detector_name,
+            timeout_s: self.detector_timeout,
+        }
+    }
+}
+
+impl RunArgs {
+    /// The detector of the run (`grasps`: eval's offline grasps file).
+    fn detector(&mut self, grasps: Option<PathBuf>) -> commands::DetectorChoice {
+        commands::DetectorChoice {
+            kind: self.detector,
+            config: self.config.take(),
+            external: std::mem::take(&mut self.external).options(grasps),
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -321,31 +364,30 @@ fn run(cli: Cli) -> Result<()> {
             )
         }
         Command::Eval(EvalArgs {
-            run: a,
+            run: mut a,
             engine,
             shard,
             resume,
-        }) => commands::eval(
-            &a.suite,
-            &a.out,
-            a.detector,
-            a.config.as_deref(),
-            a.jobs,
-            commands::EvalOptions {
-                engine,
-                shard,
-                resume,
-            },
-        ),
+            grasps,
+        }) => {
+            let detector = a.detector(grasps);
+            commands::eval(
+                &a.suite,
+                &a.out,
+                &detector,
+                a.jobs,
+                commands::EvalOptions {
+                    engine,
+                    shard,
+                    resume,
+                },
+            )
+        }
         Command::Merge { out, shards } => commands::merge(&shards, &out),
-        Command::Clear(ClearArgs { run: a, shard }) => commands::clear(
-            &a.suite,
-            &a.out,
-            a.detector,
-            a.config.as_deref(),
-            a.jobs,
-            shard,
-        ),
+        Command::Clear(ClearArgs { run: mut a, shard }) => {
+            let detector = a.detector(None);
+            commands::clear(&a.suite, &a.out, &detector, a.jobs, shard)
+        }
         Command::Replay {
             scene,
             candidate,
@@ -357,14 +399,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
-        Command::Stability { run: a, seeds } => commands::stability(
-            &a.suite,
-            &a.out,
-            a.detector,
-            a.config.as_deref(),
-            a.jobs,
-            seeds,
-        ),
+        Command::Stability { run: mut a, seeds } => {
+            let detector = a.detector(None);
+            commands::stability(&a.suite, &a.out, &detector, a.jobs, seeds)
+        }
         Command::Nightly {
             from_run: Some(run),
             baseline,

@@ -23,4 +23,7 @@ pub enum DetectorKind {
     /// Pas & Platt's geometric grasp-pose detection (the paper's baseline).
     #[value(name = "pas_platt")]
     PasPlatt,
+    /// A detector of your own, run through the external-detector protocol
+    /// (`--detector-cmd`) or read from a grasps file (`eval --grasps`).
+    External,
 }

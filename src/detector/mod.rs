@@ -141,6 +141,10 @@ pub struct Candidate {
     /// `grasp_depth` is measured from the top.
     #[serde(default)]
     pub top: f64,
+    /// Where the fingertips go (camera frame), when the detector says so
+    /// itself (an external one); otherwise `grasp_depth` below the top.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip: Option<[f64; 3]>,
     /// Distance of c from its segment's centroid, in the surface (m).
     pub centre_offset: f64,
     /// l+ and l- (px), when both were fitted.
@@ -420,6 +424,7 @@ fn candidate(
         opening: (h.width + 2.0 * cfg.gap_margin).min(hand_opening),
         grasp_depth: h.grasp_depth,
         top: h.top,
+        tip: None,
         centre_offset: {
             let d = c - segment.centroid;
             (d - f.normal * d.dot(&f.normal)).norm()

@@ -57,6 +57,9 @@ impl Default for ClearRules {
     }
 }
 
+/// An external detector's frame number is the round's index times this plus the attempt.
+pub const FRAMES_PER_ROUND: usize = 1000;
+
 /// Why a round ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -113,7 +116,8 @@ pub struct AttemptRow {
     pub left_table: String,
     /// Simulated duration of the trial (ms).
     pub trial_ms: f64,
-    pub detector: DetectorKind,
+    /// The detector's name (as candidates.csv's `detector`).
+    pub detector: String,
 }
 
 /// One finished round (a shard keeps them in `rounds.jsonl`; the worlds
@@ -225,7 +229,13 @@ pub fn run_round(
         let model = Model::from_xml_str(&world.mjcf())?;
         let view = world.render_with(&model, k as u64)?;
         let t = Instant::now();
-        let (candidates, _) = detect(config, &world.gripper, &view.noisy);
+        // Frame numbers name the round and the attempt: 1000 per round.
+        let number = (index * FRAMES_PER_ROUND + k) as u64;
+        let detection = detect(config, &world.gripper, &view.noisy, number);
+        if let Some(e) = &detection.error {
+            eprintln!("edgegrasp: round {index}, attempt {k}: the detector gave nothing: {e}");
+        }
+        let candidates = detection.candidates;
         detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
         let Some(top) = candidates.iter().find(|c| c.rank == Some(1)) else {
             break RoundEnd::NoHandle;

@@ -25,12 +25,13 @@ pub struct ComparedMetric {
 }
 
 /// The paper's Table 2 (%): (hypotheses, overall) for single objects and clutter.
-fn paper(kind: DetectorKind, single: bool) -> [u32; 2] {
+fn paper(kind: DetectorKind, single: bool) -> Option<[u32; 2]> {
     match (kind, single) {
-        (DetectorKind::Edge, true) => [85, 94],
-        (DetectorKind::Edge, false) => [82, 93],
-        (DetectorKind::PasPlatt, true) => [73, 88],
-        (DetectorKind::PasPlatt, false) => [51, 73],
+        (DetectorKind::Edge, true) => Some([85, 94]),
+        (DetectorKind::Edge, false) => Some([82, 93]),
+        (DetectorKind::PasPlatt, true) => Some([73, 88]),
+        (DetectorKind::PasPlatt, false) => Some([51, 73]),
+        (DetectorKind::External, _) => None,
     }
 }
 
@@ -91,8 +92,8 @@ pub fn compare_runs(a: &Summary, b: &Summary) -> Result<Vec<ComparedMetric>, Str
                 b: rb,
                 difference: ra.rate - rb.rate,
                 p: two_sided_p(&ra, &rb),
-                paper_a: column.map(|c| paper(a.detector, single)[c]),
-                paper_b: column.map(|c| paper(b.detector, single)[c]),
+                paper_a: column.and_then(|c| Some(paper(a.detector, single)?[c])),
+                paper_b: column.and_then(|c| Some(paper(b.detector, single)?[c])),
             }
         })
         .collect())
@@ -103,6 +104,7 @@ pub fn name(kind: DetectorKind) -> &'static str {
     match kind {
         DetectorKind::Edge => "edge",
         DetectorKind::PasPlatt => "pas_platt",
+        DetectorKind::External => "external",
     }
 }
 

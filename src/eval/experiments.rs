@@ -4,7 +4,6 @@
 
 use super::metrics::{Rate, wilson};
 use super::summary::CandidateRow;
-use crate::baselines::DetectorKind;
 use crate::detector::cost::RankParams;
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -87,9 +86,19 @@ pub struct AblationRow {
 
 /// The stage ablation of a run's rows, by the detector that proposed them.
 pub fn ablate(rows: &[CandidateRow], frame_count: usize, params: &RankParams) -> Vec<AblationRow> {
-    match rows.first().map(|r| r.detector) {
-        Some(DetectorKind::PasPlatt) => ablate_pas_platt(rows, frame_count),
-        _ => ablate_edge(rows, frame_count, params),
+    match rows.first().map(|r| r.detector.as_str()) {
+        None | Some("edge") => ablate_edge(rows, frame_count, params),
+        Some("pas_platt") => ablate_ranked(
+            rows,
+            frame_count,
+            [
+                "hypotheses",
+                "hypotheses+antipodal",
+                "hypotheses+antipodal+handles",
+            ],
+        ),
+        // An external detector's own stages, its handles in its own rank order.
+        Some(_) => ablate_ranked(rows, frame_count, ["stage1", "stage1+2", "stage1+2+3"]),
     }
 }
 
@@ -138,27 +147,25 @@ fn ablate_edge(rows: &[CandidateRow], frame_count: usize, params: &RankParams) -
 /// the handle step off nothing orders the survivors: the first in sample
 /// order (candidate id; the samples are drawn at random) is executed, as a
 /// hypothesis drawn at random would be; the handles go by their recorded rank.
-fn ablate_pas_platt(rows: &[CandidateRow], frame_count: usize) -> Vec<AblationRow> {
-    let antipodal: Keep = |r| r.pass_parallel == 1;
+/// A detector whose stages are nested and whose handles are ranked: each
+/// stage's hypotheses in the detector's order, the last stage by its rank.
+fn ablate_ranked(rows: &[CandidateRow], frame_count: usize, names: [&str; 3]) -> Vec<AblationRow> {
+    let second: Keep = |r| r.pass_parallel == 1;
     let handle: Keep = |r| r.rank.is_some();
     vec![
         ablation_row(
-            "hypotheses",
+            names[0],
             rows,
             frame_count,
             |_| true,
             |f| kept_by(f, |_| true, |r| r.candidate),
         ),
-        ablation_row("hypotheses+antipodal", rows, frame_count, antipodal, |f| {
-            kept_by(f, antipodal, |r| r.candidate)
+        ablation_row(names[1], rows, frame_count, second, |f| {
+            kept_by(f, second, |r| r.candidate)
         }),
-        ablation_row(
-            "hypotheses+antipodal+handles",
-            rows,
-            frame_count,
-            handle,
-            |f| kept_by(f, handle, |r| r.rank),
-        ),
+        ablation_row(names[2], rows, frame_count, handle, |f| {
+            kept_by(f, handle, |r| r.rank)
+        }),
     ]
 }
 
@@ -384,10 +391,13 @@ pub fn run_sweep(run: &Path, steps: usize) -> Result<()> {
     }
     let mut dir = crate::eval::rundir::RunDir::extend(run)?;
     let (rows, frames) = read_run(run)?;
-    if rows.iter().any(|r| r.detector != DetectorKind::Edge) {
+    if let Some(r) = rows.iter().find(|r| r.detector != "edge") {
         return Err(Error::input(
             run.join("candidates.csv"),
-            "a run of the pas_platt baseline: sweep varies the edge detector's cost weights, and the baseline ranks its handles by their inliers, with no weights",
+            format!(
+                "a run of detector '{}': sweep varies the edge detector's cost weights, which no other detector has",
+                r.detector
+            ),
         ));
     }
     let params = default_ranking();

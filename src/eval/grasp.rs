@@ -15,7 +15,8 @@ pub const TIP_CLEARANCE: f64 = 0.002;
 /// The world-frame grasp of a handle: the fingertips go down the approach
 /// from the handle's top by the depth the gap test found free (at most l),
 /// less a clearance, with the hand opened as far as the handle says (not the
-/// full d).
+/// full d). A handle that names its tip (an external detector's grasp)
+/// goes there.
 pub fn grasp_from_handle(
     handle: &Candidate,
     world_from_camera: &Isometry3<f64>,
@@ -24,8 +25,13 @@ pub fn grasp_from_handle(
     let approach = world_from_camera.rotation * Vector3::from(handle.approach);
     let closing = world_from_camera.rotation * Vector3::from(handle.closing);
     let center = world_from_camera * Point3::from(Vector3::from(handle.center));
-    let depth = handle.grasp_depth.min(hand.finger_length) - TIP_CLEARANCE - handle.top;
-    let tip = center.coords + approach * depth;
+    let tip = match handle.tip {
+        Some(tip) => (world_from_camera * Point3::from(tip)).coords,
+        None => {
+            let depth = handle.grasp_depth.min(hand.finger_length) - TIP_CLEARANCE - handle.top;
+            center.coords + approach * depth
+        }
+    };
     Grasp {
         tip: tip.into(),
         approach: approach.into(),

@@ -77,7 +77,7 @@ pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Pat
     let scene = Scene::from_file(&scene_path)?;
     let model = Model::from_xml_str(&scene.mjcf())?;
     let view = scene.render_with(&model, 0)?;
-    let (candidates, _) = detect(config, &scene.gripper, &view.noisy);
+    let candidates = detect(config, &scene.gripper, &view.noisy, scene.index as u64).candidates;
     let Some(c) = candidates.iter().find(|c| c.id == candidate) else {
         return Err(Error::input(
             &scene_path,

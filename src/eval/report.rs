@@ -32,8 +32,14 @@ fn pct(r: Option<&Rate>) -> String {
 pub fn report_md(s: &Summary) -> String {
     use crate::baselines::DetectorKind;
     let detector = match s.detector {
-        DetectorKind::Edge => "edge (Kundu & Kumar, the paper)",
-        DetectorKind::PasPlatt => "pas_platt (Pas & Platt ISRR 2015, the paper's baseline)",
+        DetectorKind::Edge => "edge (Kundu & Kumar, the paper)".to_string(),
+        DetectorKind::PasPlatt => {
+            "pas_platt (Pas & Platt ISRR 2015, the paper's baseline)".to_string()
+        }
+        DetectorKind::External => format!(
+            "`{}` (external)",
+            s.detector_name.as_deref().unwrap_or("external")
+        ),
     };
     let mut md = format!(
         "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}, detector {detector} (config sha256 {}).\n\
@@ -83,6 +89,12 @@ pub fn report_md(s: &Summary) -> String {
                 Some(PAPER_PAS_PLATT[1]),
                 Some(PAPER_PAS_PLATT[3]),
             ),
+        ],
+        // Its own stages, as its replies name them (all 3 unless it says).
+        DetectorKind::External => [
+            ("stage 1 (the detector's own)", "stage1", None, None),
+            ("stage 2 (the detector's own)", "stage2", None, None),
+            ("final grasps (stage 3)", "stage3", None, None),
         ],
     };
     for (name, key, single, clutter) in rows {

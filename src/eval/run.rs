@@ -34,6 +34,9 @@ pub struct EvalConfig {
     pub max_candidates: usize,
     /// Which physics engine executes the trials. (default: mujoco)
     pub engine: Engine,
+    /// The detector when `method` is external (from the command line, never a file).
+    #[serde(skip_deserializing, skip_serializing_if = "Option::is_none")]
+    pub external: Option<crate::external::External>,
 }
 
 impl Default for EvalConfig {
@@ -46,16 +49,27 @@ impl Default for EvalConfig {
             mu: 0.5,
             max_candidates: 300,
             engine: Engine::Mujoco,
+            external: None,
         }
     }
 }
 
 impl EvalConfig {
+    /// The name rows carry in their `detector` column.
+    pub fn detector_name(&self) -> &str {
+        match (&self.external, self.method) {
+            (Some(e), DetectorKind::External) => &e.name,
+            _ => crate::eval::compare::name(self.method),
+        }
+    }
+
     /// sha256 of the running detector's configuration (JSON).
     pub fn detector_config_sha256(&self) -> String {
+        // An external detector's is of its command line (or grasps file) and name.
         let json = match self.method {
             DetectorKind::Edge => serde_json::to_vec(&self.detector),
             DetectorKind::PasPlatt => serde_json::to_vec(&self.pas_platt),
+            DetectorKind::External => serde_json::to_vec(&self.external),
         }
         .expect("configurations serialise");
         crate::files::sha256_hex(&json)
@@ -83,7 +97,11 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
     let view = scene.render_with(&model, 0)?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let (all, overlay) = detect(config, &scene.gripper, &view.noisy);
+    let Detection {
+        candidates: all,
+        overlay,
+        error: detector_error,
+    } = detect(config, &scene.gripper, &view.noisy, index as u64);
     let detect_ms = t.elapsed().as_secs_f64() * 1e3;
     let pictures = if index < PICTURED_SCENES {
         let color = crate::sensor::canvas::Canvas::from_frame(&view.noisy).png()?;
@@ -133,30 +151,67 @@ pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Resul
             trial_wall_ms,
             rapier_trial_wall_ms,
             rapier_drift_m,
+            detector_error,
         },
         capped,
         pictures,
     })
 }
 
-/// The configured detector on one frame: every candidate (handles by rank
-/// first) and its overlay.
+/// What the configured detector gave on one frame.
+pub struct Detection {
+    /// Every candidate, handles by rank first.
+    pub candidates: Vec<Candidate>,
+    /// The frame with what it found drawn on it.
+    pub overlay: crate::sensor::canvas::Canvas,
+    /// Why an external detector gave nothing for this frame (it counts as a failed pick).
+    pub error: Option<String>,
+}
+
+/// The configured detector on frame `number` (the scene's index in `eval`:
+/// what an external detector's request and an offline grasps file name).
 pub fn detect(
     config: &EvalConfig,
     hand: &crate::gripper::GripperModel,
     frame: &crate::sensor::Frame,
-) -> (Vec<Candidate>, crate::sensor::canvas::Canvas) {
-    match config.method {
+    number: u64,
+) -> Detection {
+    let (candidates, overlay, error) = match config.method {
         DetectorKind::Edge => {
             let d = Detector::new(config.detector.clone(), hand.clone()).detect(frame);
             let overlay = crate::detector::overlay::overlay(frame, &d);
-            (d.candidates, overlay)
+            (d.candidates, overlay, None)
         }
         DetectorKind::PasPlatt => {
             let d = PasPlatt::new(config.pas_platt.clone(), hand.clone()).detect(frame);
             let overlay = crate::baselines::pas_platt::overlay(frame, &d);
-            (d.candidates, overlay)
+            (d.candidates, overlay, None)
         }
+        DetectorKind::External => {
+            let external = config
+                .external
+                .as_ref()
+                .expect("an external run is configured with its detector");
+            let (candidates, error) = match external.grasps(number, frame, hand) {
+                Ok(grasps) => (
+                    crate::external::candidates(&grasps, &frame.intrinsics, hand),
+                    None,
+                ),
+                Err(e) => (Vec::new(), Some(e)),
+            };
+            let mut overlay = crate::sensor::canvas::Canvas::from_frame(frame);
+            crate::detector::overlay::closing_axes(
+                &mut overlay,
+                &frame.intrinsics,
+                candidates.iter().filter(|c| c.rank.is_some()),
+            );
+            (candidates, overlay, error)
+        }
+    };
+    Detection {
+        candidates,
+        overlay,
+        error,
     }
 }
 
@@ -281,7 +336,7 @@ pub fn execute_in(
         outcome: trial.outcome,
         success: u8::from(trial.outcome == Outcome::Success),
         trial_ms: (trial.simulated_s * 1e3).round(),
-        detector: config.method,
+        detector: config.detector_name().to_string(),
         outcome_rapier: beside,
         success_rapier: beside.map(|o| u8::from(o == Outcome::Success)),
     };

@@ -54,9 +54,10 @@ pub struct CandidateRow {
     /// Simulated duration of the trial (ms): deterministic, unlike wall time
     /// (which summary.json reports).
     pub trial_ms: f64,
-    /// The detector that proposed it (stages mean that detector's stages).
+    /// The detector that proposed it (stages mean that detector's stages):
+    /// `edge`, `pas_platt`, or an external detector's `--detector-name`.
     #[serde(default)]
-    pub detector: crate::baselines::DetectorKind,
+    pub detector: String,
     /// With `--engine both`: the trial's outcome in rapier3d (`outcome` is MuJoCo's).
     #[serde(default)]
     pub outcome_rapier: Option<Outcome>,
@@ -119,6 +120,17 @@ pub struct SceneRecord {
     /// Largest object displacement (m) of the settled scene held 1 s in
     /// rapier3d (with `--engine rapier` or `both`).
     pub rapier_drift_m: Option<f64>,
+    /// Why an external detector gave nothing for this frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector_error: Option<String>,
+}
+
+/// A frame an external detector gave no answer for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameError {
+    pub scene: usize,
+    pub reason: String,
 }
 
 /// A scene that failed to evaluate: its error's kind and message.
@@ -150,7 +162,13 @@ pub struct Summary {
     pub detector: crate::baselines::DetectorKind,
     #[serde(default)]
     pub detector_config_sha256: String,
+    /// An external detector's `--detector-name`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector_name: Option<String>,
     pub scenes: usize,
+    /// Frames an external detector gave no answer for, with why (each a failed pick).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub detector_errors: Vec<FrameError>,
     /// Scenes where the detector proposed nothing (failed picks in success@1).
     pub frames_without_hypotheses: usize,
     /// Scenes that failed to evaluate, with why.
@@ -360,7 +378,17 @@ pub fn summarize_as(
         version: env!("CARGO_PKG_VERSION").to_string(),
         detector: Default::default(),
         detector_config_sha256: String::new(),
+        detector_name: None,
         scenes: frames,
+        detector_errors: results
+            .iter()
+            .filter_map(|s| {
+                s.detector_error.as_ref().map(|reason| FrameError {
+                    scene: s.index,
+                    reason: reason.clone(),
+                })
+            })
+            .collect(),
         frames_without_hypotheses: frames - acting,
         crashed,
         candidates: rows.len(),
@@ -415,7 +443,7 @@ mod tests {
             },
             success,
             trial_ms: 0.0,
-            detector: Default::default(),
+            detector: "edge".into(),
             outcome_rapier: None,
             success_rapier: None,
         }
@@ -426,6 +454,7 @@ mod tests {
             single: true,
             rapier_trial_wall_ms: Vec::new(),
             rapier_drift_m: None,
+            detector_error: None,
             index,
             objects: vec![object.into()],
             rows,

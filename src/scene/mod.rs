@@ -245,7 +245,7 @@ impl SceneView {
     /// `depth.npy`, unrounded: `detect` on it sees what `eval` saw), the clean
     /// depth (`depth_clean.png`) and `segmentation.png` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-        use crate::sensor::frame::{depth_to_mm, encode_depth_npy, encode_u16_png, write_frame};
+        use crate::sensor::frame::{depth_to_mm, encode_u16_png, frame_files};
         let (w, h) = (self.noisy.width(), self.noisy.height());
         let ids: Vec<u16> = self
             .clean
@@ -253,14 +253,14 @@ impl SceneView {
             .iter()
             .map(|&b| b.min(u16::MAX as u32) as u16)
             .collect();
-        let extra = vec![
+        let mut files = frame_files(&self.noisy)?;
+        files.extend([
             (
                 "depth_clean.png",
                 encode_u16_png(&depth_to_mm(&self.clean.frame.depth), w, h)?,
             ),
             ("segmentation.png", encode_u16_png(&ids, w, h)?),
-            ("depth.npy", encode_depth_npy(&self.noisy.depth, w, h)),
-        ];
-        write_frame(dir, &self.noisy, extra)
+        ]);
+        crate::files::write_files_atomically(dir, &files)
     }
 }

@@ -121,19 +121,35 @@ fn encode_png(bytes: &[u8], width: u32, height: u32, kind: ExtendedColorType) ->
     Ok(out)
 }
 
-/// Writes `color.png`, `depth.png` (uint16 mm) and `camera.json` of a frame,
-/// plus any extra files, into `dir`.
-pub fn write_frame(dir: &Path, frame: &Frame, extra: Vec<(&str, Vec<u8>)>) -> Result<Vec<PathBuf>> {
+/// `color.png`, `depth.png` (uint16 mm) and `camera.json` of a frame.
+fn image_files(frame: &Frame) -> Result<Vec<(&'static str, Vec<u8>)>> {
     let (w, h) = (frame.width(), frame.height());
     let camera = serde_json::to_vec_pretty(&frame.camera_file()).expect("camera.json serialises");
-    let mut files = vec![
+    Ok(vec![
         ("color.png", encode_rgb_png(&frame.color, w, h)?),
         (
             "depth.png",
             encode_u16_png(&depth_to_mm(&frame.depth), w, h)?,
         ),
         ("camera.json", camera),
-    ];
+    ])
+}
+
+/// A detector's inputs as files: [`image_files`] and `depth.npy` (float32
+/// m, unrounded: what the detector sees, where `depth.png` rounds to mm).
+pub fn frame_files(frame: &Frame) -> Result<Vec<(&'static str, Vec<u8>)>> {
+    let mut files = image_files(frame)?;
+    files.push((
+        "depth.npy",
+        encode_depth_npy(&frame.depth, frame.width(), frame.height()),
+    ));
+    Ok(files)
+}
+
+/// Writes `color.png`, `depth.png` (uint16 mm) and `camera.json` of a frame,
+/// plus any extra files, into `dir`.
+pub fn write_frame(dir: &Path, frame: &Frame, extra: Vec<(&str, Vec<u8>)>) -> Result<Vec<PathBuf>> {
+    let mut files = image_files(frame)?;
     files.extend(extra);
     crate::files::write_files_atomically(dir, &files)
 }

@@ -105,6 +105,7 @@ fn candidate(
         opening,
         grasp_depth: g.grasp_depth,
         top: 0.0,
+        tip: None,
         centre_offset: 0.0,
         lines: None,
         boundary_points: [0, 0],
