@@ -324,6 +324,55 @@ pub fn eval(
     crashes(&summary.crashed)
 }
 
+/// `export`: every scene's noisy frame, the detector's inputs and nothing
+/// else, for a detector that runs elsewhere: `frame_N/` (`color.png`,
+/// `depth.png` uint16 mm, `depth.npy` float32 m, `camera.json`) and
+/// `requests.jsonl`, the protocol's request for each frame with paths
+/// relative to `out`. `eval --grasps` takes the replies back.
+pub fn export(suite_path: &Path, out: &Path, jobs: Option<usize>) -> Result<()> {
+    use rayon::prelude::*;
+    let (suite, _, pool) = run_setup(suite_path, &DetectorChoice::default(), jobs)?;
+    let dir = std::sync::Mutex::new(RunDir::begin(out)?);
+    let t = std::time::Instant::now();
+    let bar = run::progress_bar(suite.len(), "scenes", format!("export {}", suite.name));
+    let requests: Vec<Result<String>> = pool.install(|| {
+        (0..suite.len())
+            .into_par_iter()
+            .map(|index| {
+                let scene = generate(&suite, index)?;
+                let view = scene.render()?;
+                let folder = format!("frame_{index}");
+                let files = crate::sensor::frame::frame_files(&view.noisy)?;
+                {
+                    let mut dir = dir.lock().expect("no panics hold the lock");
+                    for (name, bytes) in &files {
+                        dir.write(&format!("{folder}/{name}"), bytes)?;
+                    }
+                }
+                bar.inc(1);
+                Ok(crate::external::offline::request_line(
+                    index as u64,
+                    Path::new(&folder),
+                    (&scene.gripper).into(),
+                ))
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let requests = requests.into_iter().collect::<Result<Vec<String>>>()?;
+    let mut dir = dir.into_inner().expect("no panics hold the lock");
+    dir.write("requests.jsonl", requests.concat().as_bytes())?;
+    dir.publish()?;
+    crate::outln!(
+        "exported {} frames of '{}' in {:.1} s into {}: frame_N/ and requests.jsonl",
+        suite.len(),
+        suite.name,
+        t.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
 /// `stability`: the suite under `seeds` suite seeds; stability.md, .json, .png in `out`.
 pub fn stability(
     suite_path: &Path,
@@ -499,6 +548,7 @@ fn external_stopped(eval: &run::EvalConfig) -> Result<()> {
 }
 
 /// Which detector a run runs, as the command line says.
+#[derive(Default)]
 pub struct DetectorChoice {
     pub kind: DetectorKind,
     /// A built-in detector's configuration file.

@@ -162,6 +162,19 @@ enum Command {
     /// Evaluate a suite: detect on every scene, label and execute every stage-1 hypothesis;
     /// writes one run folder: candidates.csv, summary.json, report.md, plots/, scenes/, manifest.json.
     Eval(EvalArgs),
+    /// Every scene's noisy frame and camera (a detector's inputs) for a detector that runs
+    /// elsewhere: frame_N/ and requests.jsonl; `eval --grasps` evaluates its replies.
+    Export {
+        /// Scene suite (TOML).
+        #[arg(long)]
+        suite: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads, 1 to 4 per hardware thread (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Clutter removal (VGN's protocol): each scene a round of grasps on a world that
     /// carries over; writes rounds.csv, summary.json (GSR, DR), report.md, rounds/, manifest.json.
     Clear(ClearArgs),
@@ -383,6 +396,7 @@ fn run(cli: Cli) -> Result<()> {
                 },
             )
         }
+        Command::Export { suite, out, jobs } => commands::export(&suite, &out, jobs),
         Command::Merge { out, shards } => commands::merge(&shards, &out),
         Command::Clear(ClearArgs { run: mut a, shard }) => {
             let detector = a.detector(None);

@@ -283,6 +283,7 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
         suite_sha256: first.suite_sha256.clone(),
         detector: first.detector,
         detector_config_sha256: first.detector_config_sha256.clone(),
+        detector_name: first.detector_name.clone(),
         engine: first.engine,
         shard: None,
         records: scene_records,

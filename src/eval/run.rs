@@ -406,6 +406,8 @@ pub struct RunRecords {
     pub suite_sha256: String,
     pub detector: DetectorKind,
     pub detector_config_sha256: String,
+    /// An external detector's name.
+    pub detector_name: Option<String>,
     pub engine: Engine,
     pub shard: Option<Shard>,
     /// By scene index.
@@ -492,6 +494,7 @@ pub fn evaluate_resumable(
         suite_sha256: suite.sha256.clone(),
         detector: config.method,
         detector_config_sha256: config.detector_config_sha256(),
+        detector_name: config.external.as_ref().map(|e| e.name.clone()),
         engine: config.engine,
         shard,
         records,
@@ -516,6 +519,7 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
         super::summary::summarize_as(&run.suite, &run.suite_sha256, &records, run.crashed);
     summary.detector = run.detector;
     summary.detector_config_sha256 = run.detector_config_sha256;
+    summary.detector_name = run.detector_name;
     summary.engine = run.engine;
     summary.shard = run.shard;
     let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");

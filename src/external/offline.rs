@@ -1,7 +1,7 @@
 //! Grasps a detector computed elsewhere (`eval --grasps FILE`): one reply a
 //! line, as the protocol's, for the frames `edgegrasp export` wrote.
 
-use super::{Answer, ExternalGrasp, parse_reply};
+use super::{Answer, ExternalGrasp, HandSize, PROTOCOL_VERSION, Request, parse_reply};
 use crate::error::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -65,4 +65,20 @@ impl GraspFile {
             ))
         })
     }
+}
+
+/// The request line (with its newline) for an exported frame in `folder`:
+/// its files' paths are inside it.
+pub fn request_line(frame: u64, folder: &Path, hand: HandSize) -> String {
+    let paths = ["color.png", "depth.png", "depth.npy", "camera.json"].map(|f| folder.join(f));
+    let request = Request {
+        version: PROTOCOL_VERSION,
+        frame,
+        color: &paths[0],
+        depth_png: &paths[1],
+        depth_npy: &paths[2],
+        camera: &paths[3],
+        gripper: hand,
+    };
+    serde_json::to_string(&request).expect("requests serialise") + "\n"
 }
