@@ -264,6 +264,8 @@ enum Command {
         /// Which detector the gate runs (the baseline must be of the same one).
         #[arg(long, value_enum, default_value = "edge")]
         detector: edgegrasp::baselines::DetectorKind,
+        #[command(flatten)]
+        external: ExternalArgs,
         /// Also play this clutter-removal suite and gate its GSR and DR.
         #[arg(long)]
         clear: Option<PathBuf>,
@@ -429,6 +431,7 @@ fn run(cli: Cli) -> Result<()> {
             suite,
             write_baseline,
             detector,
+            external,
             clear,
             clear_baseline,
             from_run: None,
@@ -437,7 +440,7 @@ fn run(cli: Cli) -> Result<()> {
             &suite,
             &out.expect("clap requires --out without --from-run"),
             write_baseline,
-            detector,
+            commands::detector_config(detector, None, &external.options(None))?,
             clear.as_deref().map(|suite| commands::ClearSection {
                 suite,
                 baseline: &clear_baseline,

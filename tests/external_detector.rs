@@ -252,3 +252,48 @@ fn offline_grasps_of_exported_frames_give_the_run_the_protocol_gives() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+#[test]
+fn the_nightly_gate_records_and_gates_an_external_detector_and_keeps_it_apart() {
+    let exe = rust_example();
+    let (out, base) = (tmp("nightly"), tmp("nightly-base"));
+    std::fs::create_dir_all(&base).unwrap();
+    let baseline = base.join("baseline.json");
+    let nightly = |extra: &[&str]| {
+        let mut args = vec![
+            "nightly",
+            "--suite",
+            "scenes/smoke.toml",
+            "--out",
+            out.to_str().unwrap(),
+            "--baseline",
+            baseline.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        edgegrasp(&args)
+    };
+    let mine = [
+        "--detector-cmd",
+        exe.to_str().unwrap(),
+        "--detector-name",
+        "topdown_rs",
+    ];
+    let (code, _, stderr) = nightly(&[&["--write-baseline"][..], &mine].concat());
+    assert_eq!(code, 0, "{stderr}");
+    let recorded: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&baseline).unwrap()).unwrap();
+    assert_eq!(recorded["detector_name"], "topdown_rs");
+    let (code, stdout, stderr) = nightly(&mine);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(stdout.contains("no significant regression"), "{stdout}");
+    // The paper's detector is not gated against another detector's baseline.
+    let (code, _, stderr) = nightly(&[]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("recorded with detector topdown_rs"),
+        "{stderr}"
+    );
+    for d in [out, base] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -407,9 +407,10 @@ pub fn run_nightly(
     suite_path: &Path,
     out: &Path,
     write: bool,
-    detector: DetectorKind,
+    config: EvalConfig,
     clear: Option<ClearSection>,
 ) -> Result<()> {
+    let detector = config.method;
     let suite = Suite::from_file(suite_path)?;
     let clear_suite = clear
         .as_ref()
@@ -423,13 +424,17 @@ pub fn run_nightly(
     } else {
         let base = read_baseline(baseline)?;
         check_baseline(&base, baseline, &suite, suite_path)?;
-        if base.detector != detector {
+        let name = config.external.as_ref().map(|e| e.name.clone());
+        if base.detector != detector || base.detector_name != name {
             return Err(Error::input(
                 baseline,
                 format!(
-                    "recorded with detector {:?}, but this run is {detector:?}: \
+                    "recorded with detector {}, but this run is {}: \
                      record a baseline for it with --write-baseline",
-                    base.detector
+                    base.detector_name
+                        .as_deref()
+                        .unwrap_or(super::compare::name(base.detector)),
+                    config.detector_name()
                 ),
             ));
         }
@@ -448,10 +453,6 @@ pub fn run_nightly(
         _ => None,
     };
     let mut dir = RunDir::begin(out)?;
-    let config = EvalConfig {
-        method: detector,
-        ..Default::default()
-    };
     let evaluation = evaluate(&suite, &config)?;
     for (name, bytes) in &evaluation.files {
         dir.write(name, bytes)?;
@@ -466,6 +467,12 @@ pub fn run_nightly(
         }
         None => None,
     };
+    if let Some(why) = config.external.as_ref().and_then(|e| e.stopped()) {
+        dir.publish()?;
+        return Err(Error::External(format!(
+            "{why}; the run is written, neither gated nor recorded as a baseline"
+        )));
+    }
     let summary = &evaluation.summary;
     let Some(base) = base else {
         dir.publish()?;
