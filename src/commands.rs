@@ -444,7 +444,7 @@ pub fn replay(
 ) -> Result<()> {
     if kind == DetectorKind::External {
         return Err(Error::Usage(
-            "replay runs the built-in detectors; replay an external detector's grasp from its run's candidates.csv with --detector edge is not possible".into(),
+            "replay runs the built-in detectors (edge, pas_platt); it cannot replay an external detector's grasps yet".into(),
         ));
     }
     let mut eval = detector_config(kind, config, &ExternalOptions::default())?;

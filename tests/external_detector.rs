@@ -218,17 +218,20 @@ fn offline_grasps_of_exported_frames_give_the_run_the_protocol_gives() {
     assert!(replies.status.success());
     let grasps = frames.join("grasps.jsonl");
     std::fs::write(&grasps, &replies.stdout).unwrap();
-    let (code, _, stderr) = edgegrasp(&[
-        "eval",
-        "--suite",
-        "scenes/smoke.toml",
-        "--out",
-        offline.to_str().unwrap(),
-        "--grasps",
-        grasps.to_str().unwrap(),
-        "--detector-name",
-        "topdown_rs",
-    ]);
+    let offline_eval = || {
+        edgegrasp(&[
+            "eval",
+            "--suite",
+            "scenes/smoke.toml",
+            "--out",
+            offline.to_str().unwrap(),
+            "--grasps",
+            grasps.to_str().unwrap(),
+            "--detector-name",
+            "topdown_rs",
+        ])
+    };
+    let (code, _, stderr) = offline_eval();
     assert_eq!(code, 0, "{stderr}");
     let (code, _, stderr) = eval_with(exe.to_str().unwrap(), "topdown_rs", &live, &[]);
     assert_eq!(code, 0, "{stderr}");
@@ -237,15 +240,7 @@ fn offline_grasps_of_exported_frames_give_the_run_the_protocol_gives() {
     assert_eq!(csv, std::fs::read(offline.join("candidates.csv")).unwrap());
     // A file that is not replies is refused, naming it.
     std::fs::write(&grasps, "{\"grasps\": []}\n").unwrap();
-    let (code, _, stderr) = edgegrasp(&[
-        "eval",
-        "--suite",
-        "scenes/smoke.toml",
-        "--out",
-        offline.to_str().unwrap(),
-        "--grasps",
-        grasps.to_str().unwrap(),
-    ]);
+    let (code, _, stderr) = offline_eval();
     assert_eq!(code, 2);
     assert!(stderr.contains("grasps.jsonl: line 1"), "{stderr}");
     for d in [frames, live, offline] {

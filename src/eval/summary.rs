@@ -55,8 +55,9 @@ pub struct CandidateRow {
     /// (which summary.json reports).
     pub trial_ms: f64,
     /// The detector that proposed it (stages mean that detector's stages):
-    /// `edge`, `pas_platt`, or an external detector's `--detector-name`.
-    #[serde(default)]
+    /// `edge`, `pas_platt`, or an external detector's `--detector-name`
+    /// (`edge` in files written before the column).
+    #[serde(default = "edge_detector")]
     pub detector: String,
     /// With `--engine both`: the trial's outcome in rapier3d (`outcome` is MuJoCo's).
     #[serde(default)]
@@ -123,6 +124,10 @@ pub struct SceneRecord {
     /// Why an external detector gave nothing for this frame.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detector_error: Option<String>,
+}
+
+fn edge_detector() -> String {
+    "edge".to_string()
 }
 
 /// A frame an external detector gave no answer for.
