@@ -74,7 +74,7 @@ struct RunArgs {
 }
 
 /// A detector of your own (README, "Bring your own detector").
-#[derive(Args, Default)]
+#[derive(Args)]
 struct ExternalArgs {
     /// An external detector's command line, run by `sh -c` once per worker; it
     /// answers the JSON-lines protocol on stdin/stdout (implies --detector external).
@@ -89,11 +89,11 @@ struct ExternalArgs {
 }
 
 impl ExternalArgs {
-    fn options(self, grasps: Option<PathBuf>) -> commands::ExternalOptions {
+    fn options(&self, grasps: Option<PathBuf>) -> commands::ExternalOptions {
         commands::ExternalOptions {
-            command: self.detector_cmd,
+            command: self.detector_cmd.clone(),
             grasps,
-            name: self.detector_name,
+            name: self.detector_name.clone(),
             timeout_s: self.detector_timeout,
         }
     }
@@ -101,11 +101,11 @@ impl ExternalArgs {
 
 impl RunArgs {
     /// The detector of the run (`grasps`: eval's offline grasps file).
-    fn detector(&mut self, grasps: Option<PathBuf>) -> commands::DetectorChoice {
+    fn detector(&self, grasps: Option<PathBuf>) -> commands::DetectorChoice {
         commands::DetectorChoice {
             kind: self.detector,
-            config: self.config.take(),
-            external: std::mem::take(&mut self.external).options(grasps),
+            config: self.config.clone(),
+            external: self.external.options(grasps),
         }
     }
 }
@@ -379,30 +379,26 @@ fn run(cli: Cli) -> Result<()> {
             )
         }
         Command::Eval(EvalArgs {
-            run: mut a,
+            run: a,
             engine,
             shard,
             resume,
             grasps,
-        }) => {
-            let detector = a.detector(grasps);
-            commands::eval(
-                &a.suite,
-                &a.out,
-                &detector,
-                a.jobs,
-                commands::EvalOptions {
-                    engine,
-                    shard,
-                    resume,
-                },
-            )
-        }
+        }) => commands::eval(
+            &a.suite,
+            &a.out,
+            &a.detector(grasps),
+            a.jobs,
+            commands::EvalOptions {
+                engine,
+                shard,
+                resume,
+            },
+        ),
         Command::Export { suite, out, jobs } => commands::export(&suite, &out, jobs),
         Command::Merge { out, shards } => commands::merge(&shards, &out),
-        Command::Clear(ClearArgs { run: mut a, shard }) => {
-            let detector = a.detector(None);
-            commands::clear(&a.suite, &a.out, &detector, a.jobs, shard)
+        Command::Clear(ClearArgs { run: a, shard }) => {
+            commands::clear(&a.suite, &a.out, &a.detector(None), a.jobs, shard)
         }
         Command::Replay {
             scene,
@@ -415,9 +411,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),
-        Command::Stability { run: mut a, seeds } => {
-            let detector = a.detector(None);
-            commands::stability(&a.suite, &a.out, &detector, a.jobs, seeds)
+        Command::Stability { run: a, seeds } => {
+            commands::stability(&a.suite, &a.out, &a.detector(None), a.jobs, seeds)
         }
         Command::Nightly {
             from_run: Some(run),

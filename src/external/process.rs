@@ -15,6 +15,7 @@ use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
@@ -23,7 +24,8 @@ pub struct Pool {
     command: String,
     timeout: Duration,
     idle: Mutex<Vec<Worker>>,
-    started: Mutex<usize>,
+    /// Processes started so far (each one's folder is numbered by it).
+    started: AtomicUsize,
     stopped: Mutex<Option<String>>,
 }
 
@@ -53,7 +55,7 @@ impl Pool {
             command: command.to_string(),
             timeout,
             idle: Mutex::new(Vec::new()),
-            started: Mutex::new(0),
+            started: AtomicUsize::new(0),
             stopped: Mutex::new(None),
         }
     }
@@ -119,11 +121,7 @@ impl Pool {
     }
 
     fn start(&self, restarted: bool) -> Result<Worker> {
-        let slot = {
-            let mut n = self.started.lock().expect("no panics hold the lock");
-            *n += 1;
-            *n
-        };
+        let slot = self.started.fetch_add(1, Ordering::SeqCst) + 1;
         let dir =
             std::env::temp_dir().join(format!("edgegrasp-external-{}-{slot}", std::process::id()));
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
