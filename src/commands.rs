@@ -400,8 +400,7 @@ pub fn stability(
         })
     })?;
     let md = markdown(&s);
-    let mut json = serde_json::to_vec_pretty(&s).expect("stability serialises");
-    json.push(b'\n');
+    let json = crate::files::json_file(&s);
     let files = write_files_atomically(
         out,
         &[
@@ -658,8 +657,7 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
     );
     let rows = compare_runs(&sa, &sb).map_err(|m| Error::input(b.join("summary.json"), m))?;
     let md = markdown(&sa, &sb, &rows);
-    let mut json = serde_json::to_vec_pretty(&rows).expect("comparisons serialise");
-    json.push(b'\n');
+    let json = crate::files::json_file(&rows);
     let files = write_files_atomically(
         out,
         &[

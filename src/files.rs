@@ -43,6 +43,13 @@ pub fn csv_rows<T: serde::Serialize>(rows: impl IntoIterator<Item = T>) -> Resul
         .map_err(|e| Error::Output(format!("CSV: {e}")))
 }
 
+/// A JSON file's bytes: pretty-printed, ending in a newline.
+pub fn json_file<T: serde::Serialize + ?Sized>(value: &T) -> Vec<u8> {
+    let mut json = serde_json::to_vec_pretty(value).expect("edgegrasp's records serialise");
+    json.push(b'\n');
+    json
+}
+
 /// Items as JSON lines, one object a line.
 pub fn json_lines<T: serde::Serialize>(items: &[T]) -> Vec<u8> {
     let mut lines = Vec::new();

@@ -564,8 +564,7 @@ pub fn clear_files(
     let mut summary = summarize_as(meta, &rounds, crashed);
     summary.shard = shard;
     let csv = crate::files::csv_rows(rounds.iter().flat_map(|r| &r.attempts))?;
-    let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
-    json.push(b'\n');
+    let json = crate::files::json_file(&summary);
     let mut files = vec![
         ("rounds.csv".to_string(), csv),
         ("summary.json".to_string(), json),

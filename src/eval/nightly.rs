@@ -77,9 +77,7 @@ pub fn comparison_json(rows: &[MetricComparison]) -> Vec<u8> {
             regressed: r.regressed,
         })
         .collect();
-    let mut json = serde_json::to_vec_pretty(&records).expect("comparisons serialise");
-    json.push(b'\n');
-    json
+    crate::files::json_file(&records)
 }
 
 /// A metric's own seed for the permutation test and the power search (FNV-1a of its name).
@@ -490,9 +488,7 @@ pub fn run_nightly(
             summary.candidates
         );
         if let (Some(c), Some(clearing)) = (&clear, &clearing) {
-            let mut json =
-                serde_json::to_vec_pretty(&clearing.summary).expect("summaries serialise");
-            json.push(b'\n');
+            let json = crate::files::json_file(&clearing.summary);
             let (dir, name) = crate::files::dir_and_name(c.baseline)?;
             crate::files::write_files_atomically(dir, &[(name, json)])?;
             crate::outln!(

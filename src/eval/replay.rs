@@ -146,8 +146,7 @@ pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Pat
             result.target_rise
         );
     }
-    let mut json = serde_json::to_vec_pretty(&summary).expect("replays serialise");
-    json.push(b'\n');
+    let json = crate::files::json_file(&summary);
     files.push(("replay.json".into(), json));
     let named: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
     for f in crate::files::write_files_atomically(out, &named)? {

@@ -522,8 +522,7 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
     summary.detector_name = run.detector_name;
     summary.engine = run.engine;
     summary.shard = run.shard;
-    let mut json = serde_json::to_vec_pretty(&summary).expect("summaries serialise");
-    json.push(b'\n');
+    let json = crate::files::json_file(&summary);
     let mut files = vec![
         ("candidates.csv".to_string(), csv),
         ("summary.json".to_string(), json),

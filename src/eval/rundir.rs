@@ -173,8 +173,7 @@ impl RunDir {
             version: env!("CARGO_PKG_VERSION").to_string(),
             files: self.files.clone(),
         };
-        let mut json = serde_json::to_vec_pretty(&manifest).expect("manifests serialise");
-        json.push(b'\n');
+        let json = crate::files::json_file(&manifest);
         let path = self.staging.join(MANIFEST);
         std::fs::write(&path, &json).map_err(|e| Error::io(&path, e))?;
         let old = self.staging.with_file_name(
