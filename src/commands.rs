@@ -665,11 +665,7 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
             ("compare.json", json),
             (
                 "compare.png",
-                crate::eval::plots::compare_plot(
-                    &rows,
-                    crate::eval::compare::name(sa.detector),
-                    crate::eval::compare::name(sb.detector),
-                )?,
+                crate::eval::plots::compare_plot(&rows, sa.detector_label(), sb.detector_label())?,
             ),
         ],
     )?;

@@ -288,7 +288,63 @@ fn the_nightly_gate_records_and_gates_an_external_detector_and_keeps_it_apart() 
         stderr.contains("recorded with detector topdown_rs"),
         "{stderr}"
     );
-    for d in [out, base] {
+    // Nor is a finished run of the same command under another name (--from-run).
+    let other = tmp("nightly-other");
+    let (code, _, stderr) = eval_with(exe.to_str().unwrap(), "other", &other, &[]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = edgegrasp(&[
+        "nightly",
+        "--suite",
+        "scenes/smoke.toml",
+        "--from-run",
+        other.to_str().unwrap(),
+        "--baseline",
+        baseline.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("recorded with detector topdown_rs, but this run is other"),
+        "{stderr}"
+    );
+    for d in [out, base, other] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn clutter_removal_names_an_external_detector_in_its_rows_and_summary() {
+    let exe = rust_example();
+    let out = tmp("clear");
+    let (code, _, stderr) = edgegrasp(&[
+        "clear",
+        "--suite",
+        "scenes/clear_smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--detector-cmd",
+        exe.to_str().unwrap(),
+        "--detector-name",
+        "topdown_rs",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let s = summary(&out);
+    assert_eq!(s["detector"], "external");
+    assert_eq!(s["detector_name"], "topdown_rs");
+    assert!(s["attempts"].as_u64().unwrap() >= 1, "{s}");
+    let mut rounds = csv::Reader::from_path(out.join("rounds.csv")).unwrap();
+    let col = rounds
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "detector")
+        .unwrap();
+    for r in rounds.records() {
+        assert_eq!(&r.unwrap()[col], "topdown_rs");
+    }
+    assert!(
+        std::fs::read_to_string(out.join("report.md"))
+            .unwrap()
+            .contains("detector topdown_rs")
+    );
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -309,6 +309,9 @@ pub struct ClearSummary {
     pub version: String,
     pub detector: DetectorKind,
     pub detector_config_sha256: String,
+    /// An external detector's `--detector-name`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector_name: Option<String>,
     pub rules: ClearRules,
     /// Set on a shard's run (`clear --shard K/N`): which rounds it holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -356,6 +359,7 @@ pub struct ClearMeta {
     pub suite_sha256: String,
     pub detector: DetectorKind,
     pub detector_config_sha256: String,
+    pub detector_name: Option<String>,
     pub rules: ClearRules,
 }
 
@@ -366,6 +370,7 @@ impl ClearMeta {
             suite_sha256: suite.sha256.clone(),
             detector: config.method,
             detector_config_sha256: config.detector_config_sha256(),
+            detector_name: config.external_name().map(str::to_string),
             rules: rules.clone(),
         }
     }
@@ -395,6 +400,7 @@ pub fn summarize_as(meta: &ClearMeta, rounds: &[Round], crashed: Vec<Crash>) -> 
         version: env!("CARGO_PKG_VERSION").to_string(),
         detector: meta.detector,
         detector_config_sha256: meta.detector_config_sha256.clone(),
+        detector_name: meta.detector_name.clone(),
         rules: meta.rules.clone(),
         shard: None,
         rounds: rounds.len(),
@@ -451,7 +457,7 @@ pub fn report_md(s: &ClearSummary) -> String {
          | | GSR (successful grasps / attempts) | DR (objects cleared / placed) |\n|---|---|---|\n\
          | this run | {} | {} |\n",
         s.suite,
-        super::compare::name(s.detector),
+        super::summary::detector_label(s.detector, s.detector_name.as_deref()),
         s.rounds,
         s.objects_placed,
         s.attempts,

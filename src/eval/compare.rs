@@ -110,7 +110,7 @@ pub fn name(kind: DetectorKind) -> &'static str {
 
 /// `compare.md`: the table, the detection times, and what the paper's figures are.
 pub fn markdown(a: &Summary, b: &Summary, rows: &[ComparedMetric]) -> String {
-    let (na, nb) = (name(a.detector), name(b.detector));
+    let (na, nb) = (a.detector_label(), b.detector_label());
     let mut md = format!(
         "# edgegrasp compare: `{}` ({} scenes), A = {na}, B = {nb}\n\n\
          The same frames, hand, labels and physics for both. Intervals: Wilson 95 %; p: two-sided two-proportion z test.\n\n\

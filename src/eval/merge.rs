@@ -241,6 +241,7 @@ fn merge_clear(dirs: &[PathBuf]) -> Result<Merged> {
         suite_sha256: first.suite_sha256.clone(),
         detector: first.detector,
         detector_config_sha256: first.detector_config_sha256.clone(),
+        detector_name: first.detector_name.clone(),
         rules: first.rules.clone(),
     };
     let crashed = crashed(&shards, |s| &s.crashed);

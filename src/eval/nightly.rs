@@ -285,12 +285,33 @@ pub fn compare_clear(
     .collect()
 }
 
+/// The detector a baseline or run was recorded with: its kind and an
+/// external detector's name.
+type DetectorId<'a> = (DetectorKind, Option<&'a str>);
+
+/// Checks that a baseline was recorded with the detector this run is.
+fn check_detector(recorded: DetectorId, now: DetectorId, baseline_path: &Path) -> Result<()> {
+    if recorded == now {
+        return Ok(());
+    }
+    let label = |(kind, name): DetectorId| super::summary::detector_label(kind, name).to_string();
+    Err(Error::input(
+        baseline_path,
+        format!(
+            "recorded with detector {}, but this run is {}: \
+             record a baseline for it with --write-baseline",
+            label(recorded),
+            label(now)
+        ),
+    ))
+}
+
 /// Checks that a clutter-removal baseline was recorded on `suite` with `detector`.
 fn check_clear_baseline(
     base: &ClearSummary,
     baseline_path: &Path,
     suite: &Suite,
-    detector: DetectorKind,
+    detector: DetectorId,
 ) -> Result<()> {
     if base.suite != suite.name || base.suite_sha256 != suite.sha256 {
         return Err(Error::input(
@@ -302,15 +323,11 @@ fn check_clear_baseline(
             ),
         ));
     }
-    if base.detector != detector {
-        return Err(Error::input(
-            baseline_path,
-            format!(
-                "recorded with detector {:?}, but this run is {detector:?}",
-                base.detector
-            ),
-        ));
-    }
+    check_detector(
+        (base.detector, base.detector_name.as_deref()),
+        detector,
+        baseline_path,
+    )?;
     for (name, r) in [("gsr", base.gsr), ("dr", base.dr)] {
         r.check()
             .map_err(|m| Error::input(baseline_path, format!("{name}: {m}")))?;
@@ -408,7 +425,7 @@ pub fn run_nightly(
     config: EvalConfig,
     clear: Option<ClearSection>,
 ) -> Result<()> {
-    let detector = config.method;
+    let detector = (config.method, config.external_name());
     let suite = Suite::from_file(suite_path)?;
     let clear_suite = clear
         .as_ref()
@@ -422,20 +439,11 @@ pub fn run_nightly(
     } else {
         let base = read_baseline(baseline)?;
         check_baseline(&base, baseline, &suite, suite_path)?;
-        let name = config.external.as_ref().map(|e| e.name.clone());
-        if base.detector != detector || base.detector_name != name {
-            return Err(Error::input(
-                baseline,
-                format!(
-                    "recorded with detector {}, but this run is {}: \
-                     record a baseline for it with --write-baseline",
-                    base.detector_name
-                        .as_deref()
-                        .unwrap_or(super::compare::name(base.detector)),
-                    config.detector_name()
-                ),
-            ));
-        }
+        check_detector(
+            (base.detector, base.detector_name.as_deref()),
+            detector,
+            baseline,
+        )?;
         Some(base)
     };
     let clear_base = match (&clear, &clear_suite) {
@@ -569,15 +577,11 @@ pub fn gate_run(baseline: &Path, suite_path: &Path, run: &Path) -> Result<()> {
             ),
         ));
     }
-    if base.detector != summary.detector {
-        return Err(Error::input(
-            baseline,
-            format!(
-                "recorded with detector {:?}, but the run is {:?}",
-                base.detector, summary.detector
-            ),
-        ));
-    }
+    check_detector(
+        (base.detector, base.detector_name.as_deref()),
+        (summary.detector, summary.detector_name.as_deref()),
+        baseline,
+    )?;
     let rows = compare(&base, &summary, baseline)?;
     verdict(dir, &rows, &summary.crashed, baseline)
 }

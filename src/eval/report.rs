@@ -36,10 +36,7 @@ pub fn report_md(s: &Summary) -> String {
         DetectorKind::PasPlatt => {
             "pas_platt (Pas & Platt ISRR 2015, the paper's baseline)".to_string()
         }
-        DetectorKind::External => format!(
-            "`{}` (external)",
-            s.detector_name.as_deref().unwrap_or("external")
-        ),
+        DetectorKind::External => format!("`{}` (external)", s.detector_label()),
     };
     let mut md = format!(
         "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}, detector {detector} (config sha256 {}).\n\

@@ -57,10 +57,12 @@ impl Default for EvalConfig {
 impl EvalConfig {
     /// The name rows carry in their `detector` column.
     pub fn detector_name(&self) -> &str {
-        match (&self.external, self.method) {
-            (Some(e), DetectorKind::External) => &e.name,
-            _ => crate::eval::compare::name(self.method),
-        }
+        super::summary::detector_label(self.method, self.external_name())
+    }
+
+    /// An external detector's `--detector-name`.
+    pub fn external_name(&self) -> Option<&str> {
+        self.external.as_ref().map(|e| e.name.as_str())
     }
 
     /// sha256 of the running detector's configuration (JSON).
@@ -494,7 +496,7 @@ pub fn evaluate_resumable(
         suite_sha256: suite.sha256.clone(),
         detector: config.method,
         detector_config_sha256: config.detector_config_sha256(),
-        detector_name: config.external.as_ref().map(|e| e.name.clone()),
+        detector_name: config.external_name().map(str::to_string),
         engine: config.engine,
         shard,
         records,

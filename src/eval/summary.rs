@@ -126,6 +126,19 @@ pub struct SceneRecord {
     pub detector_error: Option<String>,
 }
 
+/// A detector as runs name it: an external detector's own name, else
+/// `edge` or `pas_platt` (as `--detector` spells them).
+pub fn detector_label(kind: crate::baselines::DetectorKind, name: Option<&str>) -> &str {
+    name.unwrap_or(super::compare::name(kind))
+}
+
+impl Summary {
+    /// [`detector_label`] of the detector that ran.
+    pub fn detector_label(&self) -> &str {
+        detector_label(self.detector, self.detector_name.as_deref())
+    }
+}
+
 fn edge_detector() -> String {
     "edge".to_string()
 }
