@@ -251,11 +251,13 @@ pub fn validate(g: &ExternalGrasp) -> std::result::Result<(), String> {
         return Err("a value is not finite".into());
     }
     let (approach, closing) = (Vector3::from(g.approach), Vector3::from(g.closing));
-    for (name, v) in [("approach", approach), ("closing", closing)] {
+    for (name, v, given) in [
+        ("approach", approach, g.approach),
+        ("closing", closing, g.closing),
+    ] {
         if (v.norm() - 1.0).abs() > AXIS_TOLERANCE {
             return Err(format!(
-                "{name} {:?} is not a unit vector (length {:.4})",
-                g.approach,
+                "{name} {given:?} is not a unit vector (length {:.4})",
                 v.norm()
             ));
         }
@@ -385,7 +387,9 @@ mod tests {
         let skew = r#"{"frame": 1, "grasps": [{"center": [0, 0, 0.5], "approach": [0, 0, 1], "closing": [0.6, 0, 0.8], "width": 0.05}]}"#;
         assert!(bad(skew).contains("not orthogonal"));
         let long = r#"{"frame": 1, "grasps": [{"center": [0, 0, 0.5], "approach": [0, 0, 2], "closing": [1, 0, 0], "width": 0.05}]}"#;
-        assert!(bad(long).contains("not a unit vector"));
+        assert!(bad(long).contains("approach [0.0, 0.0, 2.0] is not a unit vector"));
+        let short = r#"{"frame": 1, "grasps": [{"center": [0, 0, 0.5], "approach": [0, 0, 1], "closing": [0.5, 0, 0], "width": 0.05}]}"#;
+        assert!(bad(short).contains("closing [0.5, 0.0, 0.0] is not a unit vector"));
     }
 
     #[test]
