@@ -12,6 +12,7 @@ use crate::scene::{Scene, Suite, generate::generate, preview::contact_sheet};
 use crate::sensor::{Intrinsics, canvas::Canvas, read};
 use crate::sim::{self, mujoco};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 pub use crate::eval::experiments::{run_ablate as ablate, run_sweep as sweep};
 pub use crate::eval::nightly::{ClearSection, run_nightly as nightly};
@@ -570,7 +571,7 @@ fn run_setup(
     suite_path: &Path,
     detector: &DetectorChoice,
     jobs: Option<usize>,
-) -> Result<(Suite, run::EvalConfig, rayon::ThreadPool)> {
+) -> Result<(Suite, run::EvalConfig, Workers)> {
     if let Some(n) = jobs
         && !(1..=max_jobs()).contains(&n)
     {
@@ -585,11 +586,64 @@ fn run_setup(
         detector.config.as_deref(),
         &detector.external,
     )?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
+    let pool = Workers::new(jobs.unwrap_or(0))?;
     Ok((suite, eval, pool))
+}
+
+/// A rayon pool whose threads are joined when it is dropped.
+///
+/// Dropping a plain `rayon::ThreadPool` only asks its threads to stop: they
+/// then exit, running EGL's and Mesa's per-thread destructors, while the main
+/// thread may already be in `exit()` tearing down the same displays from
+/// Mesa's atexit handler (a double free, seen in CI). Joining first orders the
+/// two.
+struct Workers {
+    pool: Option<rayon::ThreadPool>,
+    threads: Arc<Mutex<Vec<std::thread::JoinHandle<()>>>>,
+}
+
+impl Workers {
+    /// `n` threads; 0 for one per hardware thread.
+    fn new(n: usize) -> Result<Workers> {
+        let threads = Arc::new(Mutex::new(Vec::new()));
+        let spawned = Arc::clone(&threads);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .spawn_handler(move |thread| {
+                let handle = std::thread::Builder::new()
+                    .name(format!("edgegrasp-worker-{}", thread.index()))
+                    .spawn(|| thread.run())?;
+                spawned
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(handle);
+                Ok(())
+            })
+            .build()
+            .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
+        Ok(Workers {
+            pool: Some(pool),
+            threads,
+        })
+    }
+
+    fn install<R: Send>(&self, job: impl FnOnce() -> R + Send) -> R {
+        self.pool
+            .as_ref()
+            .expect("the pool lives until drop")
+            .install(job)
+    }
+}
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        drop(self.pool.take());
+        let threads = std::mem::take(&mut *self.threads.lock().unwrap_or_else(|e| e.into_inner()));
+        for thread in threads {
+            // A worker that panicked has already reported it through rayon.
+            let _ = thread.join();
+        }
+    }
 }
 
 /// Crashed scenes or rounds, printed; an error (exit 1) when there are any.
@@ -672,4 +726,33 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> Result<()> {
     crate::outln!("{md}");
     print_files(&files);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Workers;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    static EXITED: AtomicUsize = AtomicUsize::new(0);
+
+    /// Counts, when its thread exits, that the thread's destructors have run.
+    struct OnExit;
+    impl Drop for OnExit {
+        fn drop(&mut self) {
+            EXITED.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+    thread_local! {
+        static GUARD: OnExit = const { OnExit };
+    }
+
+    #[test]
+    fn dropping_the_workers_waits_for_their_threads_to_exit() {
+        let workers = Workers::new(3).unwrap();
+        workers.install(|| rayon::broadcast(|_| GUARD.with(|_| ())));
+        assert_eq!(EXITED.load(Ordering::SeqCst), 0);
+        drop(workers);
+        // Every thread's destructors ran before drop returned.
+        assert_eq!(EXITED.load(Ordering::SeqCst), 3);
+    }
 }
