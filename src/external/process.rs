@@ -43,6 +43,8 @@ struct Worker {
     child: Child,
     stdin: ChildStdin,
     replies: Receiver<String>,
+    /// The thread reading the replies.
+    reader: std::thread::JoinHandle<()>,
     dir: PathBuf,
     restarted: bool,
 }
@@ -138,7 +140,7 @@ impl Pool {
         let (send, replies) = std::sync::mpsc::channel();
         // Lines arrive on a thread of their own, so that a silent detector
         // only costs the timeout; the thread ends when stdout closes.
-        std::thread::spawn(move || {
+        let reader = std::thread::spawn(move || {
             for line in std::io::BufReader::new(stdout).lines() {
                 let Ok(line) = line else { break };
                 if send.send(line).is_err() {
@@ -150,6 +152,7 @@ impl Pool {
             child,
             stdin,
             replies,
+            reader,
             dir,
             restarted,
         })
@@ -239,6 +242,7 @@ impl Worker {
         let Worker {
             mut child,
             stdin,
+            reader,
             dir,
             ..
         } = self;
@@ -253,6 +257,16 @@ impl Worker {
         if let Ok(None) = child.try_wait() {
             let _ = child.kill();
             let _ = child.wait();
+        }
+        // Joined, so that no thread of ours is still exiting when the process
+        // exits; not waited for when a process the detector started keeps its
+        // output open.
+        let deadline = Instant::now() + Duration::from_millis(500);
+        while !reader.is_finished() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if reader.is_finished() {
+            let _ = reader.join();
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
