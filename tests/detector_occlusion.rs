@@ -120,3 +120,37 @@ fn fingers_in_to_their_full_length_leave_the_palm_clear_of_the_top() {
         }
     }
 }
+
+/// A block beside the small box, beyond the fingers but under the 20 cm palm,
+/// its top 2.7 cm above the small box's: no accepted handle puts the palm's
+/// face, where the trial takes it, below that top (a stage that checked the
+/// palm from a gap margin above its face let the 2.6 cm-deep grasp through,
+/// its palm 1 mm into the block); a shallower grasp clears it and is valid.
+#[test]
+fn the_palm_is_checked_from_its_face_down_to_a_neighbour_just_below_it() {
+    let neighbour_top = 0.057;
+    let block = format!(
+        r#"<body name="block" pos="0 .075 {z}"><geom type="box" size=".03 .02 {z}" rgba=".2 .6 .3 1"/></body>"#,
+        z = neighbour_top / 2.0
+    );
+    let hand = edgegrasp::gripper::GripperModel::franka_hand();
+    let cam = common::camera_looking_down([0.0, 0.02, 0.03], 0.6, 0.0);
+    let view = common::render_xml(
+        &common::world(640, 480, &format!("{SMALL}{block}"), &cam.xml("cam")),
+        "cam",
+    );
+    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let found = small_box_handles(&block, true);
+    let valid: Vec<_> = found.iter().filter(|c| c.rank.is_some()).collect();
+    assert!(!valid.is_empty(), "no valid handle across the small box");
+    for c in valid {
+        let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, &world_from_camera, &hand);
+        let palm_face = grasp.tip[2] - grasp.approach[2] * hand.finger_length;
+        assert!(
+            palm_face > neighbour_top,
+            "handle {} ({} m deep): the palm's face at z = {palm_face:.4} is below the block's top",
+            c.id,
+            c.grasp_depth
+        );
+    }
+}

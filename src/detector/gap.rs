@@ -351,7 +351,6 @@ fn examine_gap_at(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
-    let l = hand.finger_length;
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
     let starts = [1.0, -1.0].map(|sign| {
@@ -391,9 +390,7 @@ fn examine_gap_at(
         }
         None => grasp_depth,
     };
-    // The palm sits l above the fingertips; a gap margin keeps its face off
-    // a top the fingers reach the full l below.
-    let palm_bottom = top - grasp_depth + l + config.gap_margin;
+    let palm_bottom = palm_bottom(top, grasp_depth, hand, config);
     let palm_points = palm_points(cloud, &frame, palm_bottom, support, hand, config);
     // The fingers at the grasp must not go where the camera cannot see: the
     // share is of their reach below the top, where the object could hide
@@ -522,6 +519,15 @@ fn support_limited_depth(
         d -= 0.001;
     }
     d.max(0.0)
+}
+
+/// Where the palm's checked volume starts along n, for fingertips `depth`
+/// below a handle's `top`: at the palm's face, l above the fingertips, but
+/// never within a gap margin of the top, whose own sensor noise is not an
+/// obstacle. (A margin above the face, as before, let a neighbour's top up to
+/// 4 mm under the palm pass, which the trial then hits.)
+pub fn palm_bottom(top: f64, depth: f64, hand: &GripperModel, config: &DetectorConfig) -> f64 {
+    (top - depth + hand.finger_length).max(top + config.gap_margin)
 }
 
 /// Points in the palm at the grasp, its bottom at `palm_bottom` along n

@@ -7,7 +7,7 @@
 use super::boundary::BoundaryLines;
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
-use super::gap::GapHypothesis;
+use super::gap::{GapHypothesis, palm_bottom};
 use super::handle::{LocalBox, points_in_box};
 use super::support::Support;
 use crate::gripper::GripperModel;
@@ -33,15 +33,13 @@ pub fn swept_boxes(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> [LocalBox; 3] {
-    let (t, l) = (hand.finger_thickness, hand.finger_length);
+    let t = hand.finger_thickness;
     let half_w = hand.finger_width / 2.0;
     let margin = config.gap_margin;
     let bottom = h.top - h.grasp_depth + margin;
     let reach = h.top + config.approach_stroke;
     let (plus, minus) = (contacts[0].max(0.0) + margin, contacts[1].min(0.0) - margin);
-    // As in stage 1: a gap margin keeps the palm's face off a top the
-    // fingers reach the full l below.
-    let palm_bottom = h.top - h.grasp_depth + l + margin;
+    let palm_bottom = palm_bottom(h.top, h.grasp_depth, hand, config);
     [
         LocalBox::new((plus, plus + t), (-half_w, half_w), (bottom, reach)),
         LocalBox::new((minus - t, minus), (-half_w, half_w), (bottom, reach)),
