@@ -154,3 +154,57 @@ fn the_palm_is_checked_from_its_face_down_to_a_neighbour_just_below_it() {
         );
     }
 }
+
+/// The same bar with a block beside it, beyond the fingers but under the
+/// palm, 7 mm taller than the bar: within a gap margin of the handle's top
+/// (the highest noisy point of the finger strip, a few mm above the bar's),
+/// so a palm test that exempted everything that low let a full-length grasp
+/// through, its palm's face meeting the block. Only the bar's own top,
+/// between the fingers, is exempt; the grasp goes shallower and clears it.
+#[test]
+fn a_neighbour_as_high_as_the_top_blocks_a_full_length_grasp() {
+    let neighbour_top = 0.067;
+    let body = format!(
+        r#"<body pos="0 0 .03"><geom type="box" size=".045 .015 .03" rgba=".8 .7 .5 1"/></body>
+        <body pos="0 .08 {z}"><geom type="box" size=".04 .02 {z}" rgba=".2 .6 .3 1"/></body>"#,
+        z = neighbour_top / 2.0
+    );
+    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
+    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
+    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let camera_from_world = world_from_camera.inverse();
+    let bar_top = (camera_from_world * Point3::new(0.0, 0.0, 0.06)).coords;
+    let across = camera_from_world.rotation * Vector3::y();
+    let hand = edgegrasp::gripper::GripperModel::franka_hand();
+    for seed in 1..=4 {
+        let frame = common::kinect_noise(&view.frame, seed);
+        let d = edgegrasp::detector::Detector::new(
+            edgegrasp::detector::DetectorConfig::default(),
+            hand.clone(),
+        )
+        .detect(&frame);
+        let valid: Vec<_> = d
+            .candidates
+            .iter()
+            .filter(|c| {
+                c.rank.is_some()
+                    && (Vector3::from(c.center) - bar_top).norm() < 0.05
+                    && Vector3::from(c.closing).dot(&across).abs() > 0.95
+            })
+            .collect();
+        assert!(
+            !valid.is_empty(),
+            "seed {seed}: no valid handle across the bar"
+        );
+        for c in valid {
+            let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, &world_from_camera, &hand);
+            let palm_face = grasp.tip[2] - grasp.approach[2] * hand.finger_length;
+            assert!(
+                palm_face > neighbour_top,
+                "seed {seed}: handle {} ({} m deep): the palm's face at z = {palm_face:.4} meets the block",
+                c.id,
+                c.grasp_depth
+            );
+        }
+    }
+}

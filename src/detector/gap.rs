@@ -390,8 +390,15 @@ fn examine_gap_at(
         }
         None => grasp_depth,
     };
-    let palm_bottom = palm_bottom(top, grasp_depth, hand, config);
-    let palm_points = palm_points(cloud, &frame, palm_bottom, support, hand, config);
+    let palm_points = palm_points(
+        cloud,
+        &frame,
+        (top, grasp_depth),
+        (-inner, inner),
+        support,
+        hand,
+        config,
+    );
     // The fingers at the grasp must not go where the camera cannot see: the
     // share is of their reach below the top, where the object could hide
     // (above it the camera sees the free space, which would dilute it).
@@ -521,34 +528,50 @@ fn support_limited_depth(
     d.max(0.0)
 }
 
-/// Where the palm's checked volume starts along n, for fingertips `depth`
-/// below a handle's `top`: at the palm's face, l above the fingertips, but
-/// never within a gap margin of the top, whose own sensor noise is not an
-/// obstacle. (A margin above the face, as before, let a neighbour's top up to
-/// 4 mm under the palm pass, which the trial then hits.)
-pub fn palm_bottom(top: f64, depth: f64, hand: &GripperModel, config: &DetectorConfig) -> f64 {
-    (top - depth + hand.finger_length).max(top + config.gap_margin)
+/// The palm at the grasp, fingertips `depth` below `top`: from its face, l
+/// above the fingertips (the trial stops a little short, never deeper), up
+/// `height` along n.
+pub fn palm_box(top: f64, depth: f64, height: f64, hand: &GripperModel) -> LocalBox {
+    let face = top - depth + hand.finger_length;
+    LocalBox::new(
+        (-hand.palm_width / 2.0, hand.palm_width / 2.0),
+        (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
+        (face, face + height),
+    )
 }
 
-/// Points in the palm at the grasp, its bottom at `palm_bottom` along n
-/// (usize::MAX when the palm would enter the support).
+/// Whether a point in the palm's volume is in its way: every point is but
+/// the handle's own top and its sensor noise, between the fingers (`between`
+/// along a) and within a gap margin above `top`. A neighbour's top beside the
+/// fingers counts from the palm's face up, however close it is in height.
+pub fn palm_obstacle(
+    q: &Vector3<f64>,
+    top: f64,
+    between: (f64, f64),
+    config: &DetectorConfig,
+) -> bool {
+    !(q.x > between.0 && q.x < between.1 && q.z < top + config.gap_margin)
+}
+
+/// Points in the way of the palm at the grasp (fingertips `depth` below
+/// `top`), or usize::MAX when the palm would enter the support.
 fn palm_points(
     cloud: &Cloud,
     frame: &HandleFrame,
-    palm_bottom: f64,
+    (top, depth): (f64, f64),
+    between: (f64, f64),
     support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> usize {
-    let palm = LocalBox::new(
-        (-hand.palm_width / 2.0, hand.palm_width / 2.0),
-        (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
-        (palm_bottom, palm_bottom + hand.palm_height),
-    );
+    let palm = palm_box(top, depth, hand.palm_height, hand);
     if support.is_some_and(|sp| sp.box_floor(frame, &palm) < config.support_clearance) {
         usize::MAX
     } else {
-        points_in_box(cloud, frame, &palm).len()
+        points_in_box(cloud, frame, &palm)
+            .iter()
+            .filter(|q| palm_obstacle(q, top, between, config))
+            .count()
     }
 }
 

@@ -20,7 +20,10 @@
 //!   past the object's widest part (or to the support), not a fixed depth:
 //!   fingers that close above a cylinder's axis squeeze it out. Gaps are
 //!   first sought for the fingers' full length l (or down to the support),
-//!   so a grasp goes as deep as the free space allows.
+//!   so a grasp goes as deep as the free space allows. The palm is checked
+//!   from its face (stage 1 at the grasp, stage 3 along the approach); only
+//!   the handle's own top between the fingers, up to a gap margin above it,
+//!   is exempt as its sensor noise.
 //! - Fixed structure: a segment longer than `max_object_length` (a bin's
 //!   wall or rim, a table edge), and any piece noise broke off it (coplanar,
 //!   within `structure_join_distance`), gets no hypotheses.

@@ -7,7 +7,7 @@
 use super::boundary::BoundaryLines;
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
-use super::gap::{GapHypothesis, palm_bottom};
+use super::gap::{GapHypothesis, palm_box, palm_obstacle};
 use super::handle::{LocalBox, points_in_box};
 use super::support::Support;
 use crate::gripper::GripperModel;
@@ -39,17 +39,14 @@ pub fn swept_boxes(
     let bottom = h.top - h.grasp_depth + margin;
     let reach = h.top + config.approach_stroke;
     let (plus, minus) = (contacts[0].max(0.0) + margin, contacts[1].min(0.0) - margin);
-    let palm_bottom = palm_bottom(h.top, h.grasp_depth, hand, config);
     [
         LocalBox::new((plus, plus + t), (-half_w, half_w), (bottom, reach)),
         LocalBox::new((minus - t, minus), (-half_w, half_w), (bottom, reach)),
-        LocalBox::new(
-            (-hand.palm_width / 2.0, hand.palm_width / 2.0),
-            (-hand.palm_depth / 2.0, hand.palm_depth / 2.0),
-            (
-                palm_bottom,
-                palm_bottom + hand.palm_height + config.approach_stroke,
-            ),
+        palm_box(
+            h.top,
+            h.grasp_depth,
+            hand.palm_height + config.approach_stroke,
+            hand,
         ),
     ]
 }
@@ -70,10 +67,17 @@ pub fn occlusion_filter(
         line(1).map_or(-h.width / 2.0, |c| c.min(-h.width / 2.0)),
     ];
     let boxes = swept_boxes(h, contacts, hand, config);
-    let points_in_path = boxes
+    let [plus, minus, palm] = &boxes;
+    // Between the fingers' inner faces.
+    let between = (minus.hi.x, plus.lo.x);
+    let points_in_path = [plus, minus]
         .iter()
         .map(|b| points_in_box(cloud, &h.frame, b).len())
-        .sum();
+        .sum::<usize>()
+        + points_in_box(cloud, &h.frame, palm)
+            .iter()
+            .filter(|q| palm_obstacle(q, h.top, between, config))
+            .count();
     // Stage 1 kept the fingers `support_clearance` off the support at the
     // grasp; the swept boxes lie a gap margin outside them (so lower on a
     // tilted approach) and fail only where they would really enter it.
