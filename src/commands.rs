@@ -593,9 +593,10 @@ fn run_setup(
 /// A rayon pool whose threads are joined when it is dropped.
 ///
 /// Dropping a plain `rayon::ThreadPool` only asks its threads to stop: they
-/// then exit, running EGL's and Mesa's per-thread destructors, while the main
-/// thread may already be in `exit()` tearing down the same displays from
-/// Mesa's atexit handler (a double free, seen in CI). Joining first orders the
+/// then exit, freeing their per-thread heap caches and running EGL's and
+/// Mesa's per-thread destructors, while the main thread may already be in
+/// `exit()` running the libraries' destructors (Mesa's among them) over the
+/// same heap: a double free that aborted a CI run. Joining first orders the
 /// two.
 struct Workers {
     pool: Option<rayon::ThreadPool>,

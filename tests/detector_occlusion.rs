@@ -133,7 +133,6 @@ fn the_palm_is_checked_from_its_face_down_to_a_neighbour_just_below_it() {
         r#"<body name="block" pos="0 .075 {z}"><geom type="box" size=".03 .02 {z}" rgba=".2 .6 .3 1"/></body>"#,
         z = neighbour_top / 2.0
     );
-    let hand = edgegrasp::gripper::GripperModel::franka_hand();
     let cam = common::camera_looking_down([0.0, 0.02, 0.03], 0.6, 0.0);
     let view = common::render_xml(
         &common::world(640, 480, &format!("{SMALL}{block}"), &cam.xml("cam")),
@@ -144,15 +143,27 @@ fn the_palm_is_checked_from_its_face_down_to_a_neighbour_just_below_it() {
     let valid: Vec<_> = found.iter().filter(|c| c.rank.is_some()).collect();
     assert!(!valid.is_empty(), "no valid handle across the small box");
     for c in valid {
-        let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, &world_from_camera, &hand);
-        let palm_face = grasp.tip[2] - grasp.approach[2] * hand.finger_length;
-        assert!(
-            palm_face > neighbour_top,
-            "handle {} ({} m deep): the palm's face at z = {palm_face:.4} is below the block's top",
-            c.id,
-            c.grasp_depth
-        );
+        assert_palm_clears(c, &world_from_camera, neighbour_top, "");
     }
+}
+
+/// The palm's face, where the trial takes it for handle `c`, stands above
+/// height `z` (world).
+fn assert_palm_clears(
+    c: &edgegrasp::detector::Candidate,
+    world_from_camera: &nalgebra::Isometry3<f64>,
+    z: f64,
+    context: &str,
+) {
+    let hand = edgegrasp::gripper::GripperModel::franka_hand();
+    let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, world_from_camera, &hand);
+    let palm_face = grasp.tip[2] - grasp.approach[2] * hand.finger_length;
+    assert!(
+        palm_face > z,
+        "{context}handle {} ({} m deep): the palm's face at z = {palm_face:.4} is below the block's top {z}",
+        c.id,
+        c.grasp_depth
+    );
 }
 
 /// The same bar with a block beside it, beyond the fingers but under the
@@ -197,13 +208,11 @@ fn a_neighbour_as_high_as_the_top_blocks_a_full_length_grasp() {
             "seed {seed}: no valid handle across the bar"
         );
         for c in valid {
-            let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, &world_from_camera, &hand);
-            let palm_face = grasp.tip[2] - grasp.approach[2] * hand.finger_length;
-            assert!(
-                palm_face > neighbour_top,
-                "seed {seed}: handle {} ({} m deep): the palm's face at z = {palm_face:.4} meets the block",
-                c.id,
-                c.grasp_depth
+            assert_palm_clears(
+                c,
+                &world_from_camera,
+                neighbour_top,
+                &format!("seed {seed}: "),
             );
         }
     }

@@ -1,8 +1,9 @@
 //! The nightly gate on the smoke suite: against its own fresh baseline it
-//! passes; against a baseline 20 points higher on a metric with plenty of
-//! samples it fails and names the metric; 20 points higher on a metric with
-//! only three samples it passes, because that drop is not significant.
+//! passes; a run 20 points below its baseline on a metric with plenty of
+//! samples fails and names the metric; 20 points below on a metric with only
+//! three samples passes, because that drop is not significant.
 
+use std::path::Path;
 use std::process::Command;
 
 fn nightly(
@@ -39,41 +40,92 @@ fn edgegrasp<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (i32, String, String) {
     )
 }
 
+/// `summary` with `group.metric` at `rate`, as if measured on `n` samples (k
+/// of n with its own Wilson interval), and without per-scene counts, so that
+/// the gate falls back to its unpaired test (a changed rate with the old
+/// counts would be refused as inconsistent).
+fn with_rate(
+    summary: &serde_json::Value,
+    (group, metric): (&str, &str),
+    rate: f64,
+    n: u64,
+) -> serde_json::Value {
+    let mut s = summary.clone();
+    let k = (rate.clamp(0.0, 1.0) * n as f64).round() as u64;
+    s[group][metric] = serde_json::to_value(edgegrasp::eval::metrics::wilson(k, n)).unwrap();
+    s.as_object_mut().unwrap().remove("per_scene");
+    s
+}
+
+/// A copy of the run `from` at `to` with `summary` as its summary.json,
+/// published with its manifest (so that `--from-run` trusts it).
+fn run_with_summary(from: &Path, to: &Path, summary: &serde_json::Value) {
+    fn copy(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for entry in std::fs::read_dir(from).unwrap() {
+            let entry = entry.unwrap();
+            let target = to.join(entry.file_name());
+            if entry.file_type().unwrap().is_dir() {
+                copy(&entry.path(), &target);
+            } else {
+                std::fs::copy(entry.path(), target).unwrap();
+            }
+        }
+    }
+    copy(from, to);
+    let mut run = edgegrasp::eval::rundir::RunDir::extend(to).unwrap();
+    run.write("summary.json", &serde_json::to_vec_pretty(summary).unwrap())
+        .unwrap();
+    run.publish().unwrap();
+}
+
 #[test]
 fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
     let dir = tempfile::tempdir().unwrap();
     let base = dir.path().join("baseline.json");
     let (code, _, err) = nightly(&base, &dir.path().join("first"), true);
     assert_eq!(code, 0, "{err}");
-    let (code, out, err) = nightly(&base, &dir.path().join("same"), false);
+    let same = dir.path().join("same");
+    let (code, out, err) = nightly(&base, &same, false);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("| precision.stage1 |") && dir.path().join("same/comparison.md").exists());
+    assert!(out.contains("| precision.stage1 |") && same.join("comparison.md").exists());
 
+    // A drop is made on the run's side (the smoke suite's rates may stand at
+    // 100 %, with no room above them for a higher baseline): the baseline
+    // keeps its rate and the run loses 20 points, both as if measured on n
+    // samples, and `--from-run` gates the run.
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
-    let raised = |group: &str, metric: &str, n: Option<u64>| {
-        let mut s = summary.clone();
-        let r = &mut s[group][metric];
-        let n = n.unwrap_or(r["n"].as_u64().unwrap());
-        let rate = (r["rate"].as_f64().unwrap() + 0.2).min(1.0);
-        // A consistent rate: k of n with its own Wilson interval.
-        let raised = edgegrasp::eval::metrics::wilson((rate * n as f64).round() as u64, n);
-        *r = serde_json::to_value(raised).unwrap();
-        // Without per-scene counts the gate falls back to the unpaired test
-        // (raised rates with the old counts would be refused as inconsistent).
-        s.as_object_mut().unwrap().remove("per_scene");
-        let path = dir.path().join(format!("{group}_{metric}.json"));
-        std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
-        path
+    let gate_drop = |metric: (&str, &str), n: Option<u64>| {
+        let r = &summary[metric.0][metric.1];
+        let (rate, n) = (
+            r["rate"].as_f64().unwrap(),
+            n.unwrap_or(r["n"].as_u64().unwrap()),
+        );
+        assert!(rate >= 0.2, "{metric:?} at {rate} has no room for the drop");
+        let name = format!("{}_{}", metric.0, metric.1);
+        let baseline = dir.path().join(format!("{name}_baseline.json"));
+        std::fs::write(
+            &baseline,
+            serde_json::to_vec(&with_rate(&summary, metric, rate, n)).unwrap(),
+        )
+        .unwrap();
+        let run = dir.path().join(format!("{name}_run"));
+        run_with_summary(&same, &run, &with_rate(&summary, metric, rate - 0.2, n));
+        let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
+        edgegrasp(&[
+            "nightly",
+            "--suite",
+            suite,
+            "--baseline",
+            baseline.to_str().unwrap(),
+            "--from-run",
+            run.to_str().unwrap(),
+        ])
     };
-    // Success over every hypothesis (the rate over the most samples), raised
-    // by up to 20 points as if measured on 1000 of them: it needs room for 10.
-    assert!(summary["success"]["all"]["rate"].as_f64().unwrap() <= 0.9);
-    let (code, out, err) = nightly(
-        &raised("success", "all", Some(1000)),
-        &dir.path().join("drop"),
-        false,
-    );
+    // Success over every hypothesis (the rate over the most samples), down
+    // 20 points on 1000 of them each side: a regression.
+    let (code, out, err) = gate_drop(("success", "all"), Some(1000));
     assert_eq!(code, 1, "{out}{err}");
     assert!(
         err.contains("success.all") && out.contains("REGRESSION"),
@@ -81,11 +133,7 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
     );
     // success@1 has one sample per frame: three here.
     assert_eq!(summary["success"]["at1"]["n"], 3);
-    let (code, out, err) = nightly(
-        &raised("success", "at1", None),
-        &dir.path().join("noise"),
-        false,
-    );
+    let (code, out, err) = gate_drop(("success", "at1"), None);
     assert_eq!(
         code, 0,
         "a 20-point drop on 3 samples is not significant: {out}{err}"
