@@ -105,6 +105,21 @@ fn a_settled_scene_stays_put_in_rapier() {
     assert!(drift < 0.002, "the box moved {drift:.4} m in 1 s");
 }
 
+/// A battery (a cylinder 2.6 cm across) lying on its side: rapier has no
+/// rolling friction of its own, and without the one the trial adds, it
+/// rolled 8 mm off its rest within the second.
+#[test]
+fn a_cylinder_lying_on_the_table_does_not_roll_away_in_rapier() {
+    let battery = edgegrasp::scene::objects::by_name("battery").unwrap();
+    let radius = battery.bounds().1.x;
+    let mut scene = scene_with(vec![(battery, [0.0, 0.0])]);
+    let lying = std::f64::consts::FRAC_PI_4.cos();
+    scene.objects[0].quat = [lying, lying, 0.0, 0.0];
+    scene.objects[0].pos[2] = radius;
+    let drift = rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0);
+    assert!(drift < 0.002, "the battery moved {drift:.4} m in 1 s");
+}
+
 #[test]
 fn eval_with_both_engines_reports_their_agreement() {
     let dir = tempfile::tempdir().unwrap();

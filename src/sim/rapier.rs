@@ -26,6 +26,10 @@
 //!   `ALLOWED_PENETRATION`), near MuJoCo's pad contacts.
 //! - Friction combines by the maximum of the two colliders' coefficients,
 //!   as MuJoCo combines it; restitution 0 (MuJoCo's contacts do not bounce).
+//! - Rolling friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm), which rapier
+//!   does not have, added after each step (`resist_rolling`): without it a
+//!   cylinder lying on the table rolled up to 8 mm off MuJoCo's rest in a
+//!   second, and a pile's round objects rolled out from under the rest.
 //! - CCD off: nothing in a trial moves faster than 0.1 m/s except a falling
 //!   object, and the thinnest part (a 1 cm finger) is far thicker than a
 //!   step's travel.
@@ -66,6 +70,10 @@ pub const ALLOWED_PENETRATION: f64 = 0.0005;
 pub const CLOSING_SPEED: f64 = 0.1;
 /// Mass of each finger (kg), MuJoCo's pad.
 pub const FINGER_MASS: f64 = 0.05;
+/// Rolling friction (m): the lever arm of the torque, up to this times the
+/// normal force, that resists an object rolling on what it touches; the
+/// third friction coefficient of MuJoCo's object and table geoms (condim 6).
+pub const ROLLING_FRICTION: f64 = 0.0002;
 
 /// A dynamic body of the world.
 #[derive(Clone, Debug)]
@@ -233,12 +241,54 @@ impl RapierWorld {
             self.drive_fingers();
         }
         self.world.step();
+        self.resist_rolling();
         self.time += DT;
         if let Some(mut r) = self.recorder.take() {
             r.offer(self.time, || self.poses());
             self.recorder = Some(r);
         }
         self.world.quarantine().is_empty()
+    }
+
+    /// Rolling friction, which rapier lacks, applied after each step: every
+    /// contact of an object takes from its angular velocity about axes in the
+    /// contact plane an angular impulse of up to `ROLLING_FRICTION` times the
+    /// contact's normal impulse, and stops that rolling if the impulse would
+    /// reverse it (Coulomb's law for rolling, as MuJoCo's condim 6 has it).
+    /// Without it a cylinder lying on the table, at rest in MuJoCo, rolls off
+    /// in rapier within a second (8 mm for a battery).
+    fn resist_rolling(&mut self) {
+        for &(_, handle, _) in &self.bodies {
+            let Some(body) = self.world.bodies.get(handle) else {
+                continue;
+            };
+            let contacts: Vec<(Vector, f64)> = body
+                .colliders()
+                .iter()
+                .flat_map(|&c| self.world.narrow_phase.contact_pairs_with(c))
+                .filter_map(|pair| {
+                    let impulse = pair.total_impulse();
+                    let magnitude = impulse.length();
+                    (magnitude > 0.0).then(|| (impulse / magnitude, magnitude))
+                })
+                .collect();
+            let Some(body) = self.world.bodies.get_mut(handle) else {
+                continue;
+            };
+            for (normal, impulse) in contacts {
+                let rolling = |w: AngVector| w - normal * w.dot(normal);
+                let before = rolling(body.angvel());
+                let speed = before.length();
+                if speed == 0.0 {
+                    continue;
+                }
+                body.apply_torque_impulse(-before / speed * (ROLLING_FRICTION * impulse), false);
+                let after = body.angvel();
+                if rolling(after).dot(before) <= 0.0 {
+                    body.set_angvel(after - rolling(after), false);
+                }
+            }
+        }
     }
 
     /// Every object's pose and the hand's (`gripper_base`, `gripper_finger_plus`, `gripper_finger_minus`).
