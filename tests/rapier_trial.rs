@@ -107,7 +107,7 @@ fn a_settled_scene_stays_put_in_rapier() {
 
 /// A battery (a cylinder 2.6 cm across) lying on its side: rapier has no
 /// rolling friction of its own, and without the one the trial adds, it
-/// rolled 8 mm off its rest within the second.
+/// rolled 5 mm off its rest within the second.
 #[test]
 fn a_cylinder_lying_on_the_table_does_not_roll_away_in_rapier() {
     let battery = edgegrasp::scene::objects::by_name("battery").unwrap();

@@ -29,7 +29,8 @@
 //! - Rolling friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm), which rapier
 //!   does not have, added after each step (`resist_rolling`): without it a
 //!   cylinder lying on the table rolled up to 8 mm off MuJoCo's rest in a
-//!   second, and a pile's round objects rolled out from under the rest.
+//!   second (32 of the 50 `clutter_pile` scenes drifted over 2 mm; 12 do
+//!   with it, where round objects rest off balance on MuJoCo's soft contacts).
 //! - CCD off: nothing in a trial moves faster than 0.1 m/s except a falling
 //!   object, and the thinnest part (a 1 cm finger) is far thicker than a
 //!   step's travel.
