@@ -14,6 +14,17 @@ const SMALL: &str = r#"<body name="small" pos="0 0 .015"><geom type="box" size="
 /// The candidates on the small box's top face that close across its short
 /// side, with `others` in the scene (the gap stage off when `gap` is false).
 fn small_box_handles(others: &str, gap: bool) -> Vec<edgegrasp::detector::Candidate> {
+    small_box_handles_seen_from(others, gap).0
+}
+
+/// [`small_box_handles`] and the camera's pose in the world.
+fn small_box_handles_seen_from(
+    others: &str,
+    gap: bool,
+) -> (
+    Vec<edgegrasp::detector::Candidate>,
+    nalgebra::Isometry3<f64>,
+) {
     let cam = common::camera_looking_down([0.0, 0.02, 0.03], 0.6, 0.0);
     let view = common::render_xml(
         &common::world(640, 480, &format!("{SMALL}{others}"), &cam.xml("cam")),
@@ -24,17 +35,19 @@ fn small_box_handles(others: &str, gap: bool) -> Vec<edgegrasp::detector::Candid
     let detection =
         edgegrasp::detector::Detector::new(config, edgegrasp::gripper::GripperModel::franka_hand())
             .detect(&view.frame);
-    let camera_from_world = view.frame.world_from_camera.unwrap().inverse();
+    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let camera_from_world = world_from_camera.inverse();
     let top = (camera_from_world * Point3::new(0.0, 0.0, 0.03)).coords;
     let across = camera_from_world.rotation * Vector3::y();
-    detection
+    let found = detection
         .candidates
         .into_iter()
         .filter(|c| {
             (Vector3::from(c.center) - top).norm() < 0.05
                 && Vector3::from(c.closing).dot(&across).abs() > 0.95
         })
-        .collect()
+        .collect();
+    (found, world_from_camera)
 }
 
 /// A tall box beside the small one along its closing axis (+y), beyond the
@@ -133,13 +146,7 @@ fn the_palm_is_checked_from_its_face_down_to_a_neighbour_just_below_it() {
         r#"<body name="block" pos="0 .075 {z}"><geom type="box" size=".03 .02 {z}" rgba=".2 .6 .3 1"/></body>"#,
         z = neighbour_top / 2.0
     );
-    let cam = common::camera_looking_down([0.0, 0.02, 0.03], 0.6, 0.0);
-    let view = common::render_xml(
-        &common::world(640, 480, &format!("{SMALL}{block}"), &cam.xml("cam")),
-        "cam",
-    );
-    let world_from_camera = view.frame.world_from_camera.unwrap();
-    let found = small_box_handles(&block, true);
+    let (found, world_from_camera) = small_box_handles_seen_from(&block, true);
     let valid: Vec<_> = found.iter().filter(|c| c.rank.is_some()).collect();
     assert!(!valid.is_empty(), "no valid handle across the small box");
     for c in valid {

@@ -6,16 +6,17 @@
 use std::path::Path;
 use std::process::Command;
 
+const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
+
 fn nightly(
     baseline: &std::path::Path,
     out: &std::path::Path,
     write: bool,
 ) -> (i32, String, String) {
-    let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
     let mut args = vec![
         "nightly",
         "--suite",
-        suite,
+        SMOKE,
         "--baseline",
         baseline.to_str().unwrap(),
         "--out",
@@ -112,11 +113,10 @@ fn gate_passes_itself_fails_a_significant_drop_and_ignores_noise() {
         .unwrap();
         let run = dir.path().join(format!("{name}_run"));
         run_with_summary(&same, &run, &with_rate(&summary, metric, rate - 0.2, n));
-        let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml");
         edgegrasp(&[
             "nightly",
             "--suite",
-            suite,
+            SMOKE,
             "--baseline",
             baseline.to_str().unwrap(),
             "--from-run",
@@ -150,7 +150,7 @@ fn nightly_with_clear(
     let mut args = vec![
         "nightly".to_string(),
         "--suite".into(),
-        concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/smoke.toml").into(),
+        SMOKE.into(),
         "--baseline".into(),
         dir.join("baseline.json").to_str().unwrap().into(),
         "--out".into(),
