@@ -224,3 +224,50 @@ fn a_neighbour_as_high_as_the_top_blocks_a_full_length_grasp() {
         }
     }
 }
+
+/// A bar whose top steps up 6.5 mm beside the fingers (a box lying on it):
+/// between the fingers along the closing axis, but beyond their width along
+/// f, under the palm, and within a gap margin of the handle's top (the
+/// highest noisy point of the strip). A palm test that exempted everything
+/// between the fingers that low let a full-length grasp through beside the
+/// step, its palm's face meeting it (as in `clutter_pile`'s palm collisions
+/// with the target); only the fingers' own strip is exempt.
+#[test]
+fn a_step_in_the_top_beside_the_fingers_blocks_the_palm() {
+    let step_top = 0.0665;
+    let body = format!(
+        r#"<body pos="0 0 .03"><geom type="box" size=".045 .015 .03" rgba=".8 .7 .5 1"/></body>
+        <body pos=".03 0 {z}"><geom type="box" size=".015 .015 {h}" rgba=".8 .7 .5 1"/></body>"#,
+        z = (0.06 + step_top) / 2.0,
+        h = (step_top - 0.06) / 2.0
+    );
+    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
+    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
+    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let across = world_from_camera.inverse().rotation * Vector3::y();
+    let hand = edgegrasp::gripper::GripperModel::franka_hand();
+    let mut checked = 0;
+    for seed in 1..=4 {
+        let frame = common::kinect_noise(&view.frame, seed);
+        let d = edgegrasp::detector::Detector::new(
+            edgegrasp::detector::DetectorConfig::default(),
+            hand.clone(),
+        )
+        .detect(&frame);
+        for c in d
+            .candidates
+            .iter()
+            .filter(|c| c.rank.is_some() && Vector3::from(c.closing).dot(&across).abs() > 0.95)
+        {
+            let grasp = edgegrasp::eval::grasp::grasp_from_handle(c, &world_from_camera, &hand);
+            // Handles whose palm (63 mm along the bar) reaches over the step
+            // but whose fingers do not close on it.
+            let x = grasp.tip[0];
+            if x < 0.015 - hand.finger_width / 2.0 && x > 0.015 - hand.palm_depth / 2.0 {
+                assert_palm_clears(c, &world_from_camera, step_top, &format!("seed {seed}: "));
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 0, "no valid handle beside the step to check");
+}

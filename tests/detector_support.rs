@@ -168,17 +168,20 @@ fn a_finger_in_unseen_space_fails_stage_1() {
     let seen = along_y(DetectorConfig::default());
     assert!(!seen.is_empty(), "no hypothesis across the box's top");
     for (why, _, span) in &seen {
+        // A hand passes only with its far finger beyond the shadow's bulk,
+        // which here lies past the box's true back face (y = 0.02); one whose
+        // finger stands in the shadow fails for what the camera cannot see.
+        let straddles = span.0 <= -0.02 + 1e-3 && span.1 >= 0.02 - 1e-3;
         match why {
-            // A hand passes only with its far finger beyond the shadow's
-            // bulk, which here lies past the box's true back face (y = 0.02).
             None => assert!(
-                span.0 <= -0.02 + 1e-3 && span.1 >= 0.02 - 1e-3,
+                straddles,
                 "a passing hand's fingers at {span:?} stand inside the box"
             ),
-            Some(why) => assert!(
+            Some(why) if !straddles => assert!(
                 why.contains("unseen") || why.contains("out of view"),
-                "{why}"
+                "fingers at {span:?}: {why}"
             ),
+            Some(_) => {}
         }
     }
     let blind = along_y(DetectorConfig {

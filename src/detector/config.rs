@@ -136,9 +136,10 @@ pub struct DetectorConfig {
     /// The fingers must reach this far past the object's widest part between
     /// them (m): closing above it squeezes the object out. (default: 0.005)
     pub widest_margin: f64,
-    /// Unseen space is not free space: a finger slab at the grasp (stage 1)
-    /// more than this share of whose volume lies behind observed surfaces is
-    /// blocked; 1 turns the test off. (default: 0.25)
+    /// Unseen space is not free space: a finger slab at the grasp (stage 1),
+    /// or a finger's or the palm's swept box (stage 3), more than this share
+    /// of whose volume lies behind observed surfaces is blocked; 1 turns the
+    /// test off. (default: 0.25)
     pub max_unseen_fraction: f64,
     /// Behind a surface by more than this (m) is unseen: sensor noise and the
     /// object's own skin are not. (default: 0.01)

@@ -541,16 +541,19 @@ pub fn palm_box(top: f64, depth: f64, height: f64, hand: &GripperModel) -> Local
 }
 
 /// Whether a point in the palm's volume is in its way: every point is but
-/// the handle's own top and its sensor noise, between the fingers (`between`
-/// along a) and within a gap margin above `top`. A neighbour's top beside the
-/// fingers counts from the palm's face up, however close it is in height.
+/// the handle's own top and its sensor noise: between the fingers
+/// (`between` along a), within the fingers' width along f (`half_w`), and
+/// within a gap margin above `top`. The palm reaches further along f than
+/// the fingers: beside their strip a surface (a neighbour, or the object
+/// rising along f) counts from the palm's face up, however close it is in height.
 pub fn palm_obstacle(
     q: &Vector3<f64>,
     top: f64,
     between: (f64, f64),
+    half_w: f64,
     config: &DetectorConfig,
 ) -> bool {
-    !(q.x > between.0 && q.x < between.1 && q.z < top + config.gap_margin)
+    !(q.x > between.0 && q.x < between.1 && q.y.abs() <= half_w && q.z < top + config.gap_margin)
 }
 
 /// Points in the way of the palm at the grasp (fingertips `depth` below
@@ -570,7 +573,7 @@ fn palm_points(
     } else {
         points_in_box(cloud, frame, &palm)
             .iter()
-            .filter(|q| palm_obstacle(q, top, between, config))
+            .filter(|q| palm_obstacle(q, top, between, hand.finger_width / 2.0, config))
             .count()
     }
 }

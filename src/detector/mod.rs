@@ -22,8 +22,8 @@
 //!   first sought for the fingers' full length l (or down to the support),
 //!   so a grasp goes as deep as the free space allows. The palm is checked
 //!   from its face (stage 1 at the grasp, stage 3 along the approach); only
-//!   the handle's own top between the fingers, up to a gap margin above it,
-//!   is exempt as its sensor noise.
+//!   the handle's own top in the fingers' strip (between them, within their
+//!   width), up to a gap margin above it, is exempt as its sensor noise.
 //! - Fixed structure: a segment longer than `max_object_length` (a bin's
 //!   wall or rim, a table edge), and any piece noise broke off it (coplanar,
 //!   within `structure_join_distance`), gets no hypotheses.
@@ -49,12 +49,15 @@
 //!   c lies on the segment's mean surface, below the top of a curved face,
 //!   and the grasp depth is measured from the top (`eval::grasp`).
 //! - Unseen space: a finger slab at the grasp more than
-//!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1.
+//!   `max_unseen_fraction` hidden behind observed surfaces fails stage 1,
+//!   and a finger's or the palm's swept box as much hidden fails stage 3.
 //!   The gap search places a finger beyond an object's shadow where the
 //!   opening allows; a side that widens out of view must be passed down to
-//!   the support. Not built: the same for the palm and the stage-3 swept
-//!   volume; bin walls as planes (a wall broken by noise into pieces none
-//!   of which is longer than `max_object_length` still gets hypotheses).
+//!   the support. Not built: bin walls as planes (a wall broken by noise
+//!   into pieces none of which is longer than `max_object_length` still
+//!   gets hypotheses); a side that goes out of view while still widening
+//!   only slightly (a lying cylinder as wide as d, seen obliquely, is
+//!   measured 2-3 mm narrow a side).
 //! - A support plane camera.json names (`support_plane`, a calibrated
 //!   table) replaces the RANSAC plane.
 //! - An optional region of interest (`roi`, a box in the camera frame)
@@ -376,10 +379,17 @@ fn candidate(
         l.reason.clone()
     } else if !o.pass_occlusion && o.enters_support {
         Some("occlusion: the approach path enters the support".to_string())
-    } else if !o.pass_occlusion {
+    } else if !o.pass_occlusion && o.points_in_path > cfg.occlusion_noise_points {
         Some(format!(
             "occlusion: {} points in the gripper's approach path",
             o.points_in_path
+        ))
+    } else if !o.pass_occlusion {
+        Some(format!(
+            "occlusion: the approach path is {:.0} % / {:.0} % / {:.0} % unseen (fingers, palm)",
+            100.0 * o.unseen[0],
+            100.0 * o.unseen[1],
+            100.0 * o.unseen[2]
         ))
     } else {
         None

@@ -2,13 +2,15 @@
 //! paragraph, criterion 2). From the boundary lines (where each finger touches)
 //! it builds the volume the fingers and the palm sweep along the approach,
 //! from the pre-grasp stand-off down to the grasp, beyond the local region of
-//! the gap test, and rejects the handle when cloud points lie in that path.
+//! the gap test, and rejects the handle when cloud points lie in that path,
+//! when it enters the support, or when too much of it is hidden behind
+//! observed surfaces (unseen space is not free space).
 
 use super::boundary::BoundaryLines;
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::gap::{GapHypothesis, palm_box, palm_obstacle};
-use super::handle::{LocalBox, points_in_box};
+use super::handle::{LocalBox, points_in_box, unseen_fraction};
 use super::support::Support;
 use crate::gripper::GripperModel;
 
@@ -22,6 +24,10 @@ pub struct Occlusion {
     pub points_in_path: usize,
     /// The swept volume would enter the support.
     pub enters_support: bool,
+    /// Share of each swept box (+a finger, -a finger, palm) hidden behind
+    /// observed surfaces; the fingers' below the handle's top (above it the
+    /// camera sees the free space, which would dilute it), as in stage 1.
+    pub unseen: [f64; 3],
     /// Criterion 2's verdict (true when the stage is switched off).
     pub pass_occlusion: bool,
 }
@@ -76,19 +82,138 @@ pub fn occlusion_filter(
         .sum::<usize>()
         + points_in_box(cloud, &h.frame, palm)
             .iter()
-            .filter(|q| palm_obstacle(q, h.top, between, config))
+            .filter(|q| palm_obstacle(q, h.top, between, hand.finger_width / 2.0, config))
             .count();
     // Stage 1 kept the fingers `support_clearance` off the support at the
     // grasp; the swept boxes lie a gap margin outside them (so lower on a
     // tilted approach) and fail only where they would really enter it.
     let enters_support =
         support.is_some_and(|sp| boxes.iter().any(|b| sp.box_floor(&h.frame, b) < 0.0));
-    let pass_occlusion = (points_in_path <= config.occlusion_noise_points && !enters_support)
-        || !config.stages.occlusion;
+    let unseen_share =
+        |b: &LocalBox| unseen_fraction(cloud, &h.frame, b, 0.005, config.unseen_margin);
+    let below_top = |b: &LocalBox| LocalBox {
+        hi: nalgebra::Vector3::new(b.hi.x, b.hi.y, b.hi.z.min(h.top)),
+        ..*b
+    };
+    let unseen = [
+        unseen_share(&below_top(plus)),
+        unseen_share(&below_top(minus)),
+        unseen_share(palm),
+    ];
+    let hidden = unseen.iter().any(|&u| u > config.max_unseen_fraction);
+    let pass_occlusion =
+        (points_in_path <= config.occlusion_noise_points && !enters_support && !hidden)
+            || !config.stages.occlusion;
     Occlusion {
         contacts,
         points_in_path,
         enters_support,
+        unseen,
         pass_occlusion,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detector::boundary::Side;
+    use crate::detector::handle::HandleFrame;
+    use crate::sensor::Intrinsics;
+    use nalgebra::Vector3;
+
+    /// An organized cloud whose depth at each pixel is `depth(u, v)`.
+    fn cloud(depth: impl Fn(usize, usize) -> f64) -> Cloud {
+        let k = Intrinsics::from_fovy(45.0, 640, 480);
+        let (w, h) = (640usize, 480usize);
+        let points = (0..w * h)
+            .map(|i| {
+                let (u, v, z) = (i % w, i / w, depth(i % w, i / w));
+                Vector3::new(
+                    ((u as f64 - k.cx) / k.fx * z) as f32,
+                    ((v as f64 - k.cy) / k.fy * z) as f32,
+                    z as f32,
+                )
+            })
+            .collect();
+        Cloud {
+            width: w,
+            height: h,
+            intrinsics: k,
+            points,
+            normals: vec![Vector3::repeat(f32::NAN); w * h],
+            curvature: vec![f32::NAN; w * h],
+        }
+    }
+
+    /// A 30 mm wide bar 0.6 m from the camera, facing it, the background
+    /// 0.4 m behind; a handle across it 20 mm deep.
+    fn bar(u: usize, screen: bool) -> f64 {
+        let k = Intrinsics::from_fovy(45.0, 640, 480);
+        let x = (u as f64 - k.cx) / k.fx * 0.6;
+        if screen {
+            0.3
+        } else if x.abs() < 0.015 {
+            0.6
+        } else {
+            1.0
+        }
+    }
+
+    fn handle() -> GapHypothesis {
+        GapHypothesis {
+            segment: 0,
+            frame: HandleFrame {
+                center: Vector3::new(0.0, 0.0, 0.6),
+                closing: Vector3::x(),
+                finger: Vector3::new(0.0, -1.0, 0.0),
+                normal: -Vector3::z(),
+            },
+            width: 0.03,
+            segment_width: 0.03,
+            segment_middle: 0.0,
+            top: 0.0,
+            grasp_depth: 0.02,
+            required_depth: 0.01,
+            palm_points: 0,
+            unseen: [0.0; 2],
+            fits_opening: true,
+            blocked_points: [0; 2],
+            pass_gap: true,
+        }
+    }
+
+    fn no_lines() -> BoundaryLines {
+        let side = || Side {
+            boundary_points: 0,
+            kept: Vec::new(),
+            contact: None,
+            line: None,
+        };
+        BoundaryLines {
+            sides: [side(), side()],
+            angle_deg: None,
+            axis_deg: None,
+            pass_parallel: true,
+            reason: None,
+        }
+    }
+
+    /// A plate 0.3 m from the camera over the upper half of the image lies
+    /// in front of the whole approach path (none of its points in it), so
+    /// the path is half unseen: stage 3 fails it for what it cannot see.
+    #[test]
+    fn an_approach_path_hidden_behind_a_nearer_surface_fails_stage_3() {
+        let hand = GripperModel::franka_hand();
+        let config = DetectorConfig::default();
+        let k = Intrinsics::from_fovy(45.0, 640, 480);
+        let open = cloud(|u, _| bar(u, false));
+        let o = occlusion_filter(&open, &handle(), &no_lines(), None, &hand, &config);
+        assert!(o.pass_occlusion, "a clear path fails: {o:?}");
+        assert!(o.unseen.iter().all(|&u| u == 0.0), "{o:?}");
+        let covered = cloud(|u, v| bar(u, (v as f64) < k.cy));
+        let o = occlusion_filter(&covered, &handle(), &no_lines(), None, &hand, &config);
+        assert_eq!(o.points_in_path, 0, "the plate is not in the path");
+        assert!(o.unseen[2] > 0.4, "the palm's path half hidden: {o:?}");
+        assert!(!o.pass_occlusion, "{o:?}");
     }
 }
