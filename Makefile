@@ -40,6 +40,7 @@ bench: deps
 	$(CARGO) bench --bench detector
 	$(CARGO) bench --bench scene
 	$(CARGO) bench --bench trial
+	$(CARGO) bench --bench eval
 
 # The readers' mutation fuzzer (tests/fuzz_readers.rs) at 100 000 inputs a
 # reader, with overflow checks on; prints inputs/s per reader. `make test`
