@@ -386,7 +386,7 @@ fn candidate(
         ))
     } else if !o.pass_occlusion {
         Some(format!(
-            "occlusion: the approach path is {:.0} % / {:.0} % / {:.0} % unseen (fingers, palm)",
+            "occlusion: the approach path is {:.0} % / {:.0} % / {:.0} % unseen (+a finger, -a finger, palm)",
             100.0 * o.unseen[0],
             100.0 * o.unseen[1],
             100.0 * o.unseen[2]

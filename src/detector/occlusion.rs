@@ -145,8 +145,8 @@ mod tests {
         }
     }
 
-    /// A 30 mm wide bar 0.6 m from the camera, facing it, the background
-    /// 0.4 m behind; a handle across it 20 mm deep.
+    /// Depth at column `u`: a 30 mm wide bar 0.6 m from the camera, facing
+    /// it, the background 0.4 m behind; or, with `screen`, a plate at 0.3 m.
     fn bar(u: usize, screen: bool) -> f64 {
         let k = Intrinsics::from_fovy(45.0, 640, 480);
         let x = (u as f64 - k.cx) / k.fx * 0.6;
@@ -159,6 +159,7 @@ mod tests {
         }
     }
 
+    /// A handle across the bar, 20 mm deep.
     fn handle() -> GapHypothesis {
         GapHypothesis {
             segment: 0,
