@@ -69,6 +69,11 @@ fn box_across_its_short_side_is_a_true_handle() {
         ("finger", None),
         "the fingers are in the table"
     );
+    assert!(
+        (hit.depth - 0.005).abs() < 5e-4,
+        "the fingertips are 5 mm into the table, measured {}",
+        hit.depth
+    );
 
     // Along the long side the box is 12 cm: the open fingers (8 cm) land on it.
     let along = Grasp {
@@ -83,6 +88,11 @@ fn box_across_its_short_side_is_a_true_handle() {
         (hit.part.as_str(), hit.body.as_deref()),
         ("finger", Some("obj_0")),
         "the fingers land on the box"
+    );
+    assert!(
+        hit.depth >= 0.01,
+        "the fingers land 25 mm into the box, measured {}",
+        hit.depth
     );
 }
 

@@ -57,7 +57,14 @@ pub struct Collided {
     pub part: String,
     /// The body it enters, by name (None: the table).
     pub body: Option<String>,
+    /// How deep it enters (m, to 0.1 mm, at most `MAX_COLLISION_DEPTH`): the
+    /// largest inward offset of the part's box faces that still overlaps.
+    /// A graze of a millimetre or less is within a frame's resolution.
+    pub depth: f64,
 }
+
+/// Collision depths are resolved up to this (m).
+pub const MAX_COLLISION_DEPTH: f64 = 0.02;
 
 /// Labels `grasp` in `scene` with friction coefficient `mu`.
 pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
@@ -89,10 +96,12 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         .collect();
     // (1) The open hand at the grasp pose.
     if let Some((part, body)) = hand.collides(&obstacles) {
+        let obstacle = &obstacles.iter().find(|(n, _)| *n == body).expect("found").1;
         return Label {
             collided: Some(Collided {
                 part: part.to_string(),
                 body: body.map(str::to_string),
+                depth: hand.depth_into(part, obstacle),
             }),
             ..fail(LabelFailure::Collision)
         };
@@ -194,6 +203,34 @@ impl OpenHand {
                     .then_some(("finger", *name))
             }
         })
+    }
+
+    /// How deep `part` ("palm" or "finger") enters `obstacle`: bisected on
+    /// the inward offset of its box's faces.
+    fn depth_into(&self, part: &str, obstacle: &Obstacle) -> f64 {
+        let overlaps = |inset: f64| {
+            let shrink = |half: Vector3<f64>| half.map(|h| (h - inset).max(0.0));
+            if part == "palm" {
+                obstacle.overlaps_box(shrink(self.palm_half), &self.palm)
+            } else {
+                [1.0, -1.0].iter().any(|&s| {
+                    obstacle.overlaps_box(shrink(self.finger_half), &self.finger_at(s, self.open))
+                })
+            }
+        };
+        let (mut lo, mut hi) = (0.0, MAX_COLLISION_DEPTH);
+        if overlaps(hi) {
+            return hi;
+        }
+        while hi - lo > 1e-4 {
+            let mid = (lo + hi) / 2.0;
+            if overlaps(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
     }
 
     /// Each finger sweeps inwards to the centre: the first thing it meets

@@ -152,6 +152,30 @@ pub fn report_md(s: &Summary) -> String {
     md
 }
 
+/// How deep the open hand enters what it collides with, for the stage-3
+/// survivors labelled `collision`: a graze of a millimetre is within what
+/// one frame resolves (a pixel is about 1 mm at half a metre), a centimetre
+/// is a detector error. Empty when there is none.
+fn collision_depths(rows: &[CandidateRow]) -> String {
+    let depths: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.stage >= 3)
+        .filter_map(|r| r.collision_depth)
+        .collect();
+    if depths.is_empty() {
+        return String::new();
+    }
+    let within = |lo: f64, hi: f64| depths.iter().filter(|&&d| d >= lo && d < hi).count();
+    format!(
+        "\nCollisions after stage 3 by how deep the open hand enters: under 1 mm {}, 1-3 mm {}, 3-10 mm {}, 10 mm or more {} (of {}).\n",
+        within(0.0, 0.001),
+        within(0.001, 0.003),
+        within(0.003, 0.01),
+        within(0.01, f64::INFINITY),
+        depths.len()
+    )
+}
+
 /// Where the losses are, stage by stage, so the next one to attack can be
 /// read off one run: false hypotheses by label reason, failed trials by
 /// outcome, approaches from above against from the side.
@@ -200,6 +224,45 @@ pub fn failure_breakdown(rows: &[CandidateRow]) -> String {
             share(&|r| !from_above(r)),
         ));
     }
+    md.push_str(&collision_depths(rows));
     md.push_str("\nGrasp depth and width of the stage-3 survivors, by trial outcome: `plots/depth_width.png`.\n");
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(csv: &str) -> Vec<CandidateRow> {
+        csv::Reader::from_reader(csv.as_bytes())
+            .deserialize()
+            .collect::<std::result::Result<_, _>>()
+            .unwrap()
+    }
+
+    #[test]
+    fn collisions_after_stage_3_are_counted_by_depth() {
+        let head = "scene,object,candidate,stage,pass_parallel,pass_occlusion,rank,duplicate_of,segment,centre_offset,cost,a_b,a_axis,center_x,center_y,c_z,closing_x,closing_y,closing_z,width,grasp_depth,approach_down,label,label_reason,collision_with,collision_depth,outcome,success,trial_ms\n";
+        let row = |stage: u8, depth: &str| {
+            format!(
+                "0,box,0,{stage},1,1,,,0,0,,,,0,0,0.5,1,0,0,0.05,0.02,1,0,collision,finger:other,{depth},success,1,2000\n"
+            )
+        };
+        let csv = [
+            row(3, "0.0004"),
+            row(3, "0.0009"),
+            row(3, "0.002"),
+            row(3, "0.02"),
+            row(2, "0.0005"),
+        ]
+        .concat();
+        let line = collision_depths(&rows(&(head.to_string() + &csv)));
+        assert!(
+            line.contains("under 1 mm 2, 1-3 mm 1, 3-10 mm 0, 10 mm or more 1 (of 4)"),
+            "{line}"
+        );
+        // Files written before the column have no depths: no line.
+        let old = head.replace(",collision_depth", "") + &row(3, "").replace("other,,", "other,");
+        assert_eq!(collision_depths(&rows(&old)), "");
+    }
 }

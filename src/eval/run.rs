@@ -327,14 +327,15 @@ pub fn execute_in(
         approach_down: -grasp.approach[2],
         label: lab.label.into(),
         label_reason: lab.failure.map_or("", |f| f.as_str()).to_string(),
-        collision_with: lab.collided.map_or(String::new(), |c| {
-            let what = match c.body {
+        collision_with: lab.collided.as_ref().map_or(String::new(), |c| {
+            let what = match &c.body {
                 None => "table",
-                Some(b) if b == target => "target",
+                Some(b) if *b == target => "target",
                 Some(_) => "other",
             };
             format!("{}:{what}", c.part)
         }),
+        collision_depth: lab.collided.as_ref().map(|c| c.depth),
         outcome: trial.outcome,
         success: u8::from(trial.outcome == Outcome::Success),
         trial_ms: (trial.simulated_s * 1e3).round(),

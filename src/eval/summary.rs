@@ -49,6 +49,10 @@ pub struct CandidateRow {
     /// first, as `palm|finger:table|target|other` (other: another object).
     #[serde(default)]
     pub collision_with: String,
+    /// With a `collision` label: how deep that part enters (m, to 0.1 mm,
+    /// at most 2 cm); empty otherwise.
+    #[serde(default)]
+    pub collision_depth: Option<f64>,
     pub outcome: Outcome,
     pub success: u8,
     /// Simulated duration of the trial (ms): deterministic, unlike wall time
@@ -454,6 +458,7 @@ mod tests {
             label: success,
             label_reason: String::new(),
             collision_with: String::new(),
+            collision_depth: None,
             outcome: if success == 1 {
                 Outcome::Success
             } else {
