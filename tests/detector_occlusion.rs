@@ -97,6 +97,33 @@ fn an_obstacle_in_the_palms_path_rejects_the_handle() {
     );
 }
 
+/// The bodies in `body` seen from 0.55 m above the 6 cm bar's top, 20 deg
+/// off vertical, under Kinect noise seeds 1..=`seeds`: the camera pose and
+/// the default detector's findings for each seed.
+fn detections_under_noise(
+    body: &str,
+    seeds: u64,
+) -> (
+    nalgebra::Isometry3<f64>,
+    Vec<(u64, edgegrasp::detector::Detection)>,
+) {
+    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
+    let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
+    let detector = edgegrasp::detector::Detector::new(
+        edgegrasp::detector::DetectorConfig::default(),
+        edgegrasp::gripper::GripperModel::franka_hand(),
+    );
+    let found = (1..=seeds)
+        .map(|seed| {
+            (
+                seed,
+                detector.detect(&common::kinect_noise(&view.frame, seed)),
+            )
+        })
+        .collect();
+    (view.frame.world_from_camera.unwrap(), found)
+}
+
 /// A bar standing on its long edge, taller than the fingers are long: the
 /// fingers go in their full length l, so the palm comes down to the bar's
 /// top (a gap margin above it, as stage 1 checks); the noise of that top is
@@ -105,16 +132,8 @@ fn an_obstacle_in_the_palms_path_rejects_the_handle() {
 fn fingers_in_to_their_full_length_leave_the_palm_clear_of_the_top() {
     let body =
         r#"<body pos="0 0 .03"><geom type="box" size=".045 .015 .03" rgba=".8 .7 .5 1"/></body>"#;
-    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
-    let view = common::render_xml(&common::world(640, 480, body, &cam.xml("cam")), "cam");
     let hand = edgegrasp::gripper::GripperModel::franka_hand();
-    for seed in 1..=3 {
-        let frame = common::kinect_noise(&view.frame, seed);
-        let d = edgegrasp::detector::Detector::new(
-            edgegrasp::detector::DetectorConfig::default(),
-            hand.clone(),
-        )
-        .detect(&frame);
+    for (seed, d) in detections_under_noise(body, 3).1 {
         let full = d
             .candidates
             .iter()
@@ -177,8 +196,8 @@ fn assert_palm_clears(
 /// palm, 7 mm taller than the bar: within a gap margin of the handle's top
 /// (the highest noisy point of the finger strip, a few mm above the bar's),
 /// so a palm test that exempted everything that low let a full-length grasp
-/// through, its palm's face meeting the block. Only the bar's own top,
-/// between the fingers, is exempt; the grasp goes shallower and clears it.
+/// through, its palm's face meeting the block. Only the bar's own top, in
+/// the fingers' strip, is exempt; the grasp goes shallower and clears it.
 #[test]
 fn a_neighbour_as_high_as_the_top_blocks_a_full_length_grasp() {
     let neighbour_top = 0.067;
@@ -187,20 +206,11 @@ fn a_neighbour_as_high_as_the_top_blocks_a_full_length_grasp() {
         <body pos="0 .08 {z}"><geom type="box" size=".04 .02 {z}" rgba=".2 .6 .3 1"/></body>"#,
         z = neighbour_top / 2.0
     );
-    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
-    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
-    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let (world_from_camera, found) = detections_under_noise(&body, 4);
     let camera_from_world = world_from_camera.inverse();
     let bar_top = (camera_from_world * Point3::new(0.0, 0.0, 0.06)).coords;
     let across = camera_from_world.rotation * Vector3::y();
-    let hand = edgegrasp::gripper::GripperModel::franka_hand();
-    for seed in 1..=4 {
-        let frame = common::kinect_noise(&view.frame, seed);
-        let d = edgegrasp::detector::Detector::new(
-            edgegrasp::detector::DetectorConfig::default(),
-            hand.clone(),
-        )
-        .detect(&frame);
+    for (seed, d) in found {
         let valid: Vec<_> = d
             .candidates
             .iter()
@@ -241,19 +251,11 @@ fn a_step_in_the_top_beside_the_fingers_blocks_the_palm() {
         z = (0.06 + step_top) / 2.0,
         h = (step_top - 0.06) / 2.0
     );
-    let cam = common::camera_looking_down([0.0, 0.0, 0.06], 0.55, 20.0);
-    let view = common::render_xml(&common::world(640, 480, &body, &cam.xml("cam")), "cam");
-    let world_from_camera = view.frame.world_from_camera.unwrap();
+    let (world_from_camera, found) = detections_under_noise(&body, 4);
     let across = world_from_camera.inverse().rotation * Vector3::y();
     let hand = edgegrasp::gripper::GripperModel::franka_hand();
     let mut checked = 0;
-    for seed in 1..=4 {
-        let frame = common::kinect_noise(&view.frame, seed);
-        let d = edgegrasp::detector::Detector::new(
-            edgegrasp::detector::DetectorConfig::default(),
-            hand.clone(),
-        )
-        .detect(&frame);
+    for (seed, d) in found {
         for c in d
             .candidates
             .iter()
