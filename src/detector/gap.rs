@@ -403,11 +403,7 @@ fn examine_gap_at(
     // share is of their reach below the top, where the object could hide
     // (above it the camera sees the free space, which would dilute it).
     let unseen = [1.0, -1.0].map(|sign| {
-        let finger = finger_box(sign, (inner, top), grasp_depth, hand);
-        let below_top = LocalBox {
-            hi: Vector3::new(finger.hi.x, finger.hi.y, top),
-            ..finger
-        };
+        let below_top = finger_box(sign, (inner, top), grasp_depth, hand).below(top);
         unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
     });
     let mut h = GapHypothesis {

@@ -60,6 +60,14 @@ impl LocalBox {
         (0..3).all(|k| q[k] >= self.lo[k] && q[k] <= self.hi[k])
     }
 
+    /// The part of the box at or below `nu` along n.
+    pub fn below(&self, nu: f64) -> LocalBox {
+        LocalBox {
+            hi: Vector3::new(self.hi.x, self.hi.y, self.hi.z.min(nu)),
+            ..*self
+        }
+    }
+
     pub fn corners(&self) -> [Vector3<f64>; 8] {
         crate::geometry::box_corners(self.lo, self.hi)
     }

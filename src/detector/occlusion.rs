@@ -91,13 +91,9 @@ pub fn occlusion_filter(
         support.is_some_and(|sp| boxes.iter().any(|b| sp.box_floor(&h.frame, b) < 0.0));
     let unseen_share =
         |b: &LocalBox| unseen_fraction(cloud, &h.frame, b, 0.005, config.unseen_margin);
-    let below_top = |b: &LocalBox| LocalBox {
-        hi: nalgebra::Vector3::new(b.hi.x, b.hi.y, b.hi.z.min(h.top)),
-        ..*b
-    };
     let unseen = [
-        unseen_share(&below_top(plus)),
-        unseen_share(&below_top(minus)),
+        unseen_share(&plus.below(h.top)),
+        unseen_share(&minus.below(h.top)),
         unseen_share(palm),
     ];
     let hidden = unseen.iter().any(|&u| u > config.max_unseen_fraction);

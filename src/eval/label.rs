@@ -95,8 +95,7 @@ pub fn label(scene: &Scene, grasp: &Grasp, mu: f64) -> Label {
         .chain(std::iter::once((None, Obstacle::Table)))
         .collect();
     // (1) The open hand at the grasp pose.
-    if let Some((part, body)) = hand.collides(&obstacles) {
-        let obstacle = &obstacles.iter().find(|(n, _)| *n == body).expect("found").1;
+    if let Some((part, body, obstacle)) = hand.collides(&obstacles) {
         return Label {
             collided: Some(Collided {
                 part: part.to_string(),
@@ -187,20 +186,20 @@ impl OpenHand {
             * Isometry3::translation(sign * (q + self.thickness / 2.0), 0.0, self.length / 2.0)
     }
 
-    /// The first part of the open hand that overlaps an obstacle, and the
-    /// obstacle (its body name; None: the table).
-    fn collides<'a>(
+    /// The first part of the open hand that overlaps an obstacle, the
+    /// obstacle's body name (None: the table), and the obstacle.
+    fn collides<'a, 'o>(
         &self,
-        obstacles: &[(Option<&'a str>, Obstacle)],
-    ) -> Option<(&'static str, Option<&'a str>)> {
+        obstacles: &'o [(Option<&'a str>, Obstacle<'o>)],
+    ) -> Option<(&'static str, Option<&'a str>, &'o Obstacle<'o>)> {
         obstacles.iter().find_map(|(name, ob)| {
             if ob.overlaps_box(self.palm_half, &self.palm) {
-                Some(("palm", *name))
+                Some(("palm", *name, ob))
             } else {
                 [1.0, -1.0]
                     .iter()
                     .any(|&s| ob.overlaps_box(self.finger_half, &self.finger_at(s, self.open)))
-                    .then_some(("finger", *name))
+                    .then_some(("finger", *name, ob))
             }
         })
     }
