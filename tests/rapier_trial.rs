@@ -120,6 +120,73 @@ fn a_cylinder_lying_on_the_table_does_not_roll_away_in_rapier() {
     assert!(drift < 0.002, "the battery moved {drift:.4} m in 1 s");
 }
 
+/// How far the scene's objects move in 1 s of MuJoCo and of rapier (m).
+fn held_in_both(scene: &Scene) -> (f64, f64) {
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    data.forward();
+    let id = |o: &edgegrasp::scene::SceneObject| {
+        model
+            .id(edgegrasp::sim::mujoco::ObjectKind::Body, &o.body)
+            .unwrap()
+    };
+    let start: Vec<[f64; 3]> = scene.objects.iter().map(|o| data.body_pos(id(o))).collect();
+    data.step_for(1.0).unwrap();
+    let mujoco = scene
+        .objects
+        .iter()
+        .zip(&start)
+        .map(|(o, s)| {
+            let p = data.body_pos(id(o));
+            (0..3).map(|k| (p[k] - s[k]).powi(2)).sum::<f64>().sqrt()
+        })
+        .fold(0.0, f64::max);
+    let rapier = rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0);
+    (mujoco, rapier)
+}
+
+fn lone(name: &str, pos: [f64; 3], quat: [f64; 4]) -> Scene {
+    let mut scene = scene_with(vec![(
+        edgegrasp::scene::objects::by_name(name).unwrap(),
+        [0.0, 0.0],
+    )]);
+    scene.objects[0].pos = pos;
+    scene.objects[0].quat = quat;
+    scene
+}
+
+/// `clutter_pile` scene 7's cup, as MuJoCo settled it near the table's
+/// edge: its handle, past the edge, rests on MuJoCo's table plane. With a
+/// table box of the table's size in rapier the cup rolled off (0.9 m).
+#[test]
+fn a_cup_whose_handle_overhangs_the_tables_edge_rests_in_both_engines() {
+    let scene = lone(
+        "cup_with_handle",
+        [-0.052591, 0.279266, 0.039994],
+        [0.301894, -0.615466, -0.348140, 0.639422],
+    );
+    let (mujoco, rapier) = held_in_both(&scene);
+    assert!(mujoco < 0.001, "MuJoCo moved the cup {mujoco:.4} m");
+    assert!(rapier < 0.002, "rapier moved the cup {rapier:.4} m");
+}
+
+/// `clutter_pile` scene 43's coffee jar, leaning on the top edge of the
+/// bin's wall and standing on one point of its lid's rim. Rapier has no
+/// torsional friction of its own, and without the one the trial adds the
+/// jar spun about that point and slid 78 mm.
+#[test]
+fn a_jar_leaning_on_the_bins_wall_rests_in_both_engines() {
+    let mut scene = lone(
+        "coffee_jar",
+        [0.148484, 0.034616, 0.079937],
+        [0.381636, 0.258475, -0.887325, -0.014111],
+    );
+    scene.support = edgegrasp::scene::suite::Support::Bin;
+    let (mujoco, rapier) = held_in_both(&scene);
+    assert!(mujoco < 0.001, "MuJoCo moved the jar {mujoco:.4} m");
+    assert!(rapier < 0.002, "rapier moved the jar {rapier:.4} m");
+}
+
 #[test]
 fn eval_with_both_engines_reports_their_agreement() {
     let dir = tempfile::tempdir().unwrap();

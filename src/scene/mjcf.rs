@@ -9,6 +9,10 @@ pub const TABLE_HALF: [f64; 3] = [0.4, 0.3, 0.02];
 /// Bin walls: inner half sizes along x and y, height (m).
 pub const BIN_INNER: [f64; 2] = [0.2, 0.15];
 pub const BIN_HEIGHT: f64 = 0.08;
+/// Sliding friction of the table top and of the bin's walls (MuJoCo's
+/// default geom friction), which the rapier world copies.
+pub const TABLE_FRICTION: f64 = 0.8;
+pub const WALL_FRICTION: f64 = 1.0;
 /// Where the gripper waits, far above the table.
 pub const GRIPPER_PARK: [f64; 3] = [0.0, 0.0, 1.5];
 
@@ -32,7 +36,7 @@ fn walls_xml(name: &str, walls: Walls) -> String {
     .iter()
     .enumerate()
     .map(|(k, ([x, y, z], [sx, sy, h]))| {
-        format!(r#"<geom name="{name}_{k}" type="box" pos="{x} {y} {z}" size="{sx} {sy} {h}" rgba="{} {} {} 1"/>"#, r * 0.8, g * 0.8, b * 0.8)
+        format!(r#"<geom name="{name}_{k}" type="box" pos="{x} {y} {z}" size="{sx} {sy} {h}" rgba="{} {} {} 1" friction="{WALL_FRICTION} 0.005 0.0001"/>"#, r * 0.8, g * 0.8, b * 0.8)
     })
     .collect::<Vec<_>>()
     .join("\n    ")
@@ -61,7 +65,7 @@ pub fn scene_mjcf(
     // point it spins for ever. The box below is for looks only.
     let mut world = vec![
         format!(
-            r#"<geom name="table" type="plane" size="{tx} {ty} 0.01" rgba="{r} {g} {b} {a}" friction="0.8 0.01 0.0002" condim="6"/>"#
+            r#"<geom name="table" type="plane" size="{tx} {ty} 0.01" rgba="{r} {g} {b} {a}" friction="{TABLE_FRICTION} 0.01 0.0002" condim="6"/>"#
         ),
         format!(
             r#"<geom name="table_body" type="box" pos="0 0 {}" size="{tx} {ty} {tz}" rgba="{r} {g} {b} {a}" contype="0" conaffinity="0"/>"#,

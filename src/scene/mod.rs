@@ -151,11 +151,7 @@ impl Scene {
     pub fn rapier_world(&self) -> crate::sim::rapier::WorldSpec {
         use crate::geometry::collision::Primitive;
         use nalgebra::Isometry3;
-        let [tx, ty, tz] = mjcf::TABLE_HALF;
-        let mut fixed = vec![(
-            Isometry3::translation(0.0, 0.0, -tz),
-            Primitive::Box { half: [tx, ty, tz] },
-        )];
+        let mut fixed = Vec::new();
         if self.support == Support::Bin {
             for (centre, half) in
                 mjcf::wall_boxes((mjcf::BIN_INNER[0], mjcf::BIN_INNER[1], mjcf::BIN_HEIGHT))
@@ -163,6 +159,7 @@ impl Scene {
                 fixed.push((
                     Isometry3::translation(centre[0], centre[1], centre[2]),
                     Primitive::Box { half },
+                    mjcf::WALL_FRICTION,
                 ));
             }
         }
@@ -182,7 +179,11 @@ impl Scene {
                 pose: crate::geometry::pose_wxyz(o.pos, o.quat),
             })
             .collect();
-        crate::sim::rapier::WorldSpec { fixed, bodies }
+        crate::sim::rapier::WorldSpec {
+            table_friction: mjcf::TABLE_FRICTION,
+            fixed,
+            bodies,
+        }
     }
 }
 

@@ -26,11 +26,14 @@
 //!   `ALLOWED_PENETRATION`), near MuJoCo's pad contacts.
 //! - Friction combines by the maximum of the two colliders' coefficients,
 //!   as MuJoCo combines it; restitution 0 (MuJoCo's contacts do not bounce).
-//! - Rolling friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm), which rapier
-//!   does not have, added after each step (`resist_rolling`): without it a
-//!   cylinder lying on the table rolled up to 8 mm off MuJoCo's rest in a
-//!   second (32 of the 50 `clutter_pile` scenes drifted over 2 mm; 12 do
-//!   with it, where round objects rest off balance on MuJoCo's soft contacts).
+//! - Rolling and torsional friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm;
+//!   `TORSIONAL_FRICTION`, 1 cm), which rapier does not have, added after
+//!   each step (`resist_rolling_and_spinning`): without them a cylinder
+//!   lying on the table rolled up to 8 mm off MuJoCo's rest in a second, and
+//!   a jar standing on one point of its rim spun about it.
+//! - The table top is an unbounded plane, as MuJoCo's table plane collides
+//!   (a box of the table's size let an overhanging cup roll off the edge);
+//!   the bin's walls have MuJoCo's default friction, as in the MJCF.
 //! - CCD off: nothing in a trial moves faster than 0.1 m/s except a falling
 //!   object, and the thinnest part (a 1 cm finger) is far thicker than a
 //!   step's travel.
@@ -58,8 +61,6 @@ pub const SOLVER_ITERATIONS: usize = 8;
 /// Contact points this close count as touching (m): rapier's solver leaves
 /// resting contacts a few micrometres apart.
 pub const TOUCH: f64 = 1e-4;
-/// Friction of fixed geometry (the table, bin walls), MuJoCo's table.
-pub const FIXED_FRICTION: f64 = 0.8;
 /// Contact stiffness as a spring's natural frequency (Hz) and damping
 /// ratio: rapier's default (30 Hz, 10) let the pads sink 1.5 cm into a
 /// squeezed box; MuJoCo's pad contacts (solref 4 ms) are near 250 Hz.
@@ -75,6 +76,9 @@ pub const FINGER_MASS: f64 = 0.05;
 /// normal force, that resists an object rolling on what it touches; the
 /// third friction coefficient of MuJoCo's object and table geoms (condim 6).
 pub const ROLLING_FRICTION: f64 = 0.0002;
+/// Torsional friction (m): the same for spinning about the contact normal;
+/// the second friction coefficient of MuJoCo's object geoms.
+pub const TORSIONAL_FRICTION: f64 = 0.01;
 
 /// A dynamic body of the world.
 #[derive(Clone, Debug)]
@@ -90,10 +94,16 @@ pub struct BodySpec {
     pub pose: Isometry3<f64>,
 }
 
-/// What rapier simulates: fixed geometry and dynamic bodies (world frame, z up).
+/// What rapier simulates: the table top, fixed geometry and dynamic bodies
+/// (world frame, z up). The table top is the plane z = 0, unbounded, as
+/// MuJoCo's table plane collides: an object overhanging the table's edge
+/// (a cup's handle) rests on it in both engines.
 #[derive(Clone, Debug, Default)]
 pub struct WorldSpec {
-    pub fixed: Vec<(Isometry3<f64>, Primitive)>,
+    /// Sliding friction of the table top.
+    pub table_friction: f64,
+    /// Fixed geometry (bin walls) and its sliding friction.
+    pub fixed: Vec<(Isometry3<f64>, Primitive, f64)>,
     pub bodies: Vec<BodySpec>,
 }
 
@@ -151,8 +161,15 @@ impl RapierWorld {
             SpringCoefficients::new(CONTACT_HZ, CONTACT_DAMPING_RATIO);
         world.integration_parameters.normalized_allowed_linear_error = ALLOWED_PENETRATION;
         let ground = world.insert_body(RigidBodyBuilder::fixed());
-        for (pose, shape) in &spec.fixed {
-            world.insert_collider(collider(pose, shape).friction(FIXED_FRICTION), Some(ground));
+        world.insert_collider(
+            ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+                .friction(spec.table_friction)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .restitution(0.0),
+            Some(ground),
+        );
+        for (pose, shape, friction) in &spec.fixed {
+            world.insert_collider(collider(pose, shape).friction(*friction), Some(ground));
         }
         let mut bodies = Vec::new();
         for b in &spec.bodies {
@@ -242,7 +259,7 @@ impl RapierWorld {
             self.drive_fingers();
         }
         self.world.step();
-        self.resist_rolling();
+        self.resist_rolling_and_spinning();
         self.time += DT;
         if let Some(mut r) = self.recorder.take() {
             r.offer(self.time, || self.poses());
@@ -251,14 +268,16 @@ impl RapierWorld {
         self.world.quarantine().is_empty()
     }
 
-    /// Rolling friction, which rapier lacks, applied after each step: every
-    /// contact of an object takes from its angular velocity about axes in the
-    /// contact plane an angular impulse of up to `ROLLING_FRICTION` times the
-    /// contact's normal impulse, and stops that rolling if the impulse would
-    /// reverse it (Coulomb's law for rolling, as MuJoCo's condim 6 has it).
-    /// Without it a cylinder lying on the table, at rest in MuJoCo, rolls off
-    /// in rapier within a second (8 mm for a battery).
-    fn resist_rolling(&mut self) {
+    /// Rolling and torsional friction, which rapier lacks, applied after
+    /// each step: every contact of an object takes from its angular velocity
+    /// about axes in the contact plane an angular impulse of up to
+    /// `ROLLING_FRICTION` times the contact's normal impulse, and about the
+    /// normal up to `TORSIONAL_FRICTION` times it, and stops that rotation
+    /// where the impulse would reverse it (Coulomb's law, as MuJoCo's condim
+    /// 6 has it). Without them a cylinder lying on the table, at rest in
+    /// MuJoCo, rolls off in rapier within a second (8 mm for a battery), and
+    /// a jar leaning on a bin's wall spins about the one point it stands on.
+    fn resist_rolling_and_spinning(&mut self) {
         for &(_, handle, _) in &self.bodies {
             let Some(body) = self.world.bodies.get(handle) else {
                 continue;
@@ -278,15 +297,24 @@ impl RapierWorld {
             };
             for (normal, impulse) in contacts {
                 let rolling = |w: AngVector| w - normal * w.dot(normal);
-                let before = rolling(body.angvel());
-                let speed = before.length();
-                if speed == 0.0 {
-                    continue;
-                }
-                body.apply_torque_impulse(-before / speed * (ROLLING_FRICTION * impulse), false);
-                let after = body.angvel();
-                if rolling(after).dot(before) <= 0.0 {
-                    body.set_angvel(after - rolling(after), false);
+                let spinning = |w: AngVector| normal * w.dot(normal);
+                for (part, arm) in [
+                    (
+                        &rolling as &dyn Fn(AngVector) -> AngVector,
+                        ROLLING_FRICTION,
+                    ),
+                    (&spinning, TORSIONAL_FRICTION),
+                ] {
+                    let before = part(body.angvel());
+                    let speed = before.length();
+                    if speed == 0.0 {
+                        continue;
+                    }
+                    body.apply_torque_impulse(-before / speed * (arm * impulse), false);
+                    let after = body.angvel();
+                    if part(after).dot(before) <= 0.0 {
+                        body.set_angvel(after - part(after), false);
+                    }
                 }
             }
         }
