@@ -45,3 +45,42 @@ fn same_state_renders_bit_identically() {
     bodies_seen.dedup();
     assert_eq!(bodies_seen, vec![0, 1, 2, 3]);
 }
+
+/// Scenes are compiled without a shadow map (it was most of a renderer's
+/// set-up): without shadows, a model with no map renders exactly what the
+/// same model with MuJoCo's default map renders, and asking it for shadows
+/// is refused.
+#[test]
+fn no_shadow_map_renders_the_same_and_refuses_shadows() {
+    let bodies = r#"
+      <body pos="0 0 .03" euler="0 0 20"><freejoint/><geom type="box" size=".05 .02 .03" rgba=".8 .2 .1 1"/></body>"#;
+    let cam = r#"<camera name="cam" pos="0 -.4 .45" xyaxes="1 0 0 0 .75 .66" fovy="45"/>"#;
+    let with_map = common::world(200, 150, bodies, cam);
+    let without = with_map.replace("<visual>", "<visual>\n    <quality shadowsize=\"0\"/>");
+    assert_ne!(with_map, without);
+    let render = |xml: &str, shadows: bool| {
+        let model = Model::from_xml_str(xml).unwrap();
+        assert_eq!(model.shadow_map_size() == 0, xml == without);
+        let mut data = Data::new(&model).unwrap();
+        data.forward();
+        let mut renderer = Renderer::new(&model).unwrap();
+        let options = RenderOptions {
+            shadows,
+            ..Default::default()
+        };
+        render_camera(&mut renderer, &mut data, "cam", &options)
+    };
+    let a = render(&with_map, false).unwrap();
+    let b = render(&without, false).unwrap();
+    assert!(a.frame.color == b.frame.color, "colour differs");
+    let same_depth = a
+        .frame
+        .depth
+        .iter()
+        .zip(&b.frame.depth)
+        .all(|(x, y)| x.to_bits() == y.to_bits());
+    assert!(same_depth, "depth differs");
+    assert!(a.segmentation == b.segmentation, "segmentation differs");
+    let refused = render(&without, true).unwrap_err().to_string();
+    assert!(refused.contains("shadow map"), "{refused}");
+}

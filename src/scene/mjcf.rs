@@ -51,6 +51,10 @@ fn walls_xml(name: &str, walls: Walls) -> String {
 /// objects roll for ever); contacts stiffer than MuJoCo's default (solref
 /// 5 ms, solimp 0.95-0.99), so resting objects sink well under 2 mm; a
 /// little damping on the free joints, like air drag (0.002 N s/m).
+///
+/// No shadow map (`shadowsize` 0): a depth camera sees no shadows, and
+/// MuJoCo's default 4096² map took 35 of the renderer's 38 ms set-up per
+/// scene on llvmpipe.
 pub fn scene_mjcf(
     support: &Support,
     objects: &[SceneObject],
@@ -106,6 +110,7 @@ pub fn scene_mjcf(
   </default>
   <visual>
     <global offwidth="{w}" offheight="{h}"/>
+    <quality shadowsize="0"/>
     <map znear="0.01" zfar="20"/>
     <headlight ambient=".35 .35 .35" diffuse=".55 .55 .55" specular=".1 .1 .1"/>
   </visual>

@@ -191,6 +191,11 @@ impl Model {
         (g.offwidth.max(0) as u32, g.offheight.max(0) as u32)
     }
 
+    /// Side of the shadow map (`visual/quality shadowsize`); 0: the model has none.
+    pub fn shadow_map_size(&self) -> u32 {
+        self.raw().vis.quality.shadowsize.max(0) as u32
+    }
+
     /// Sets the off-screen buffer size used by renderers created afterwards.
     pub fn set_offscreen_size(&mut self, width: u32, height: u32) -> Result<()> {
         const MAX: u32 = 16384;

@@ -170,7 +170,8 @@ impl<'m> Renderer<'m> {
         })
     }
 
-    /// Refuses a state of another model, a camera or geom group that does not exist.
+    /// Refuses a state of another model, a camera or geom group that does
+    /// not exist, and shadows from a model without a shadow map.
     fn check(&self, data: &Data<'_>, camera: usize, options: &RenderOptions) -> Result<()> {
         if !std::ptr::eq(data.model(), self.model) {
             return Err(Error::Usage(
@@ -182,6 +183,12 @@ impl<'m> Renderer<'m> {
                 "render: camera id {camera} out of range (model has {})",
                 self.model.ncam()
             )));
+        }
+        if options.shadows && self.model.shadow_map_size() == 0 {
+            return Err(Error::Usage(
+                "render: shadows asked of a model with no shadow map (visual/quality shadowsize 0)"
+                    .into(),
+            ));
         }
         if let Some(g) = options.hidden_groups.iter().find(|&&g| g >= 6) {
             return Err(Error::Usage(format!(
