@@ -141,6 +141,7 @@ pub fn detect(
     gripper: Option<&Path>,
     out: &Path,
     debug: Option<&Path>,
+    threads: usize,
 ) -> Result<()> {
     let hand = gripper.map_or_else(|| Ok(GripperModel::franka_hand()), GripperModel::from_file)?;
     let frame = match source {
@@ -164,7 +165,7 @@ pub fn detect(
         return detect_pas_platt(&frame, config, hand, out);
     }
     let config = config.map_or_else(|| Ok(DetectorConfig::default()), DetectorConfig::from_file)?;
-    let detector = Detector::new(config, hand);
+    let detector = Detector::new(config, hand).with_threads(threads);
     let detection = detector.detect(&frame);
     let picture = overlay::overlay(&frame, &detection).png()?;
     let files = write_files_atomically(

@@ -314,6 +314,9 @@ struct DetectArgs {
     /// Also write the paper's Fig. 4 panels into this folder.
     #[arg(long)]
     debug: Option<PathBuf>,
+    /// Threads for the edge detector's frame (the same handles for any number).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: u16,
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -376,6 +379,7 @@ fn run(cli: Cli) -> Result<()> {
                 a.gripper.as_deref(),
                 &a.out,
                 a.debug.as_deref(),
+                a.threads as usize,
             )
         }
         Command::Eval(EvalArgs {

@@ -158,3 +158,31 @@ fn detect_writes_handles_timings_and_pictures() {
     assert!(code == 2 && err.contains("color.png"), "{err}");
     assert!(!dir.path().join("never").exists());
 }
+
+/// `--threads` spreads one frame's work; the handles do not change.
+#[test]
+fn detect_on_two_threads_gives_the_same_handles_as_on_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let pcd = format!("{root}/tests/data/real/pcl/frame_20121214T142255.814212.pcd");
+    let handles = |threads: &str| {
+        let out = format!("out_{threads}");
+        let (code, _, err) = edgegrasp(
+            &["detect", "--pcd", &pcd, "--out", &out, "--threads", threads],
+            dir.path(),
+        );
+        assert_eq!(code, 0, "{err}");
+        std::fs::read_to_string(dir.path().join(out).join("handles.json")).unwrap()
+    };
+    let one = handles("1");
+    assert!(
+        one.matches("\"rank\"").count() >= 10,
+        "too few hypotheses to compare"
+    );
+    assert_eq!(one, handles("2"));
+    let (code, _, err) = edgegrasp(
+        &["detect", "--pcd", &pcd, "--out", "zero", "--threads", "0"],
+        dir.path(),
+    );
+    assert_eq!(code, 2, "{err}");
+}

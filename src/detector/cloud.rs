@@ -140,6 +140,12 @@ fn normal_error(m: &[f64; 10]) -> f64 {
 /// summed-area table (O(1) a pixel); windows across a discontinuity or a hole
 /// fall back to an explicit sum over the neighbours on the centre's surface.
 pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
+    build_cloud_on(frame, config, false)
+}
+
+/// [`build_cloud`], its rows spread over rayon's current pool when
+/// `parallel`: the same cloud either way.
+pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: bool) -> Cloud {
     let (w, h) = (frame.width() as usize, frame.height() as usize);
     let k = &frame.intrinsics;
     let points: Vec<Vector3<f32>> = (0..w * h)
@@ -172,44 +178,45 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
     let radius_at =
         |z: f32| ((config.normal_radius * k.fx / z as f64).round() as usize).clamp(r_min, r_max);
     let max_edge_error = (config.edge_normal_error_deg as f64).to_radians();
-    let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
-    let mut curvature = vec![f32::NAN; w * h];
-    for v in 0..h {
-        for u in 0..w {
-            let i = v * w + u;
-            let p = points[i];
-            if !p.z.is_finite() {
-                continue;
-            }
-            let r = radius_at(p.z);
-            let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
-            let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
-            let clean = same_surface(p.z, near[i], ratio) && same_surface(p.z, far[i], ratio);
-            let m = if clean {
-                moments.window(u0, v0, u1, v1)
-            } else {
-                // Near a discontinuity: explicit sums on this surface only, over a
-                // small window, or the full one where its normal is too uncertain.
-                let small = r.min(EDGE_RADIUS_PX);
-                let win = (
-                    u.saturating_sub(small),
-                    v.saturating_sub(small),
-                    (u + small + 1).min(w),
-                    (v + small + 1).min(h),
-                );
-                let m = explicit_moments(&points, w, win, p.z, ratio);
-                if normal_error(&m) > max_edge_error {
-                    explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
-                } else {
-                    m
+    let row = |v: usize| -> Vec<(Vector3<f32>, f32)> {
+        (0..w)
+            .map(|u| {
+                let i = v * w + u;
+                let p = points[i];
+                if !p.z.is_finite() {
+                    return (Vector3::repeat(f32::NAN), f32::NAN);
                 }
-            };
-            if let Some((n, c)) = normal_from_moments(&m, p) {
-                normals[i] = n;
-                curvature[i] = c;
-            }
-        }
-    }
+                let r = radius_at(p.z);
+                let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
+                let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
+                let clean = same_surface(p.z, near[i], ratio) && same_surface(p.z, far[i], ratio);
+                let m = if clean {
+                    moments.window(u0, v0, u1, v1)
+                } else {
+                    // Near a discontinuity: explicit sums on this surface only, over a
+                    // small window, or the full one where its normal is too uncertain.
+                    let small = r.min(EDGE_RADIUS_PX);
+                    let win = (
+                        u.saturating_sub(small),
+                        v.saturating_sub(small),
+                        (u + small + 1).min(w),
+                        (v + small + 1).min(h),
+                    );
+                    let m = explicit_moments(&points, w, win, p.z, ratio);
+                    if normal_error(&m) > max_edge_error {
+                        explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
+                    } else {
+                        m
+                    }
+                };
+                normal_from_moments(&m, p).unwrap_or((Vector3::repeat(f32::NAN), f32::NAN))
+            })
+            .collect()
+    };
+    let (normals, curvature) = super::ordered_map(parallel, h, row)
+        .into_iter()
+        .flatten()
+        .unzip();
     Cloud {
         width: w,
         height: h,
@@ -291,4 +298,77 @@ fn window_extreme(
         };
     let rows = pass(&clean, w, 1, h, w);
     pass(&rows, h, w, w, 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 160 x 120 frame (f = 150 px) with depth `z(u, v)`.
+    fn frame(z: impl Fn(usize, usize) -> f32) -> Frame {
+        let (w, h) = (160usize, 120usize);
+        Frame {
+            color: vec![128; 3 * w * h],
+            depth: (0..w * h).map(|i| z(i % w, i / w)).collect(),
+            intrinsics: Intrinsics {
+                fx: 150.0,
+                fy: 150.0,
+                cx: 80.0,
+                cy: 60.0,
+                width: w as u32,
+                height: h as u32,
+            },
+            world_from_camera: None,
+            support_plane: None,
+        }
+    }
+
+    #[test]
+    fn a_slanted_plane_has_its_own_normal() {
+        // The plane z = 0.6 + 0.4 y (y = (v - cy) z / f), seen at about 22°:
+        // its depth changes 6 % across a normal's window, so the normals come
+        // from the explicit sums on the centre's surface.
+        let f = frame(|_, v| {
+            let t = (v as f32 - 60.0) / 150.0;
+            0.6 / (1.0 - 0.4 * t)
+        });
+        let cloud = build_cloud(&f, &DetectorConfig::default());
+        let truth = Vector3::new(0.0, 0.4, -1.0).normalize();
+        for v in 10..110 {
+            for u in 10..150 {
+                let n = cloud.normals[v * 160 + u].cast::<f64>();
+                assert!(n.dot(&truth) > 0.1f64.to_radians().cos(), "({u}, {v}): {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_step_seen_across_a_shadow_still_separates_the_surfaces() {
+        // A box top at 0.5 m for u < 80, a 2-pixel shadow with no reading,
+        // the table (tilted, z = 0.6 + 0.3 x) beyond.
+        let table = |u: usize| {
+            let t = (u as f32 - 80.0) / 150.0;
+            0.6 / (1.0 - 0.3 * t)
+        };
+        let f = frame(|u, _| match u {
+            0..80 => 0.5,
+            80..82 => f32::NAN,
+            _ => table(u),
+        });
+        let cloud = build_cloud(&f, &DetectorConfig::default());
+        let table_normal = Vector3::new(0.3, 0.0, -1.0).normalize();
+        for v in 10..110 {
+            for u in 82..100 {
+                let n = cloud.normals[v * 160 + u].cast::<f64>();
+                assert!(
+                    n.dot(&table_normal) > 1f64.to_radians().cos(),
+                    "({u}, {v}): {n}"
+                );
+            }
+            for u in 60..80 {
+                let n = cloud.normals[v * 160 + u].cast::<f64>();
+                assert!(n.z < -(1f64.to_radians().cos()), "({u}, {v}): {n}");
+            }
+        }
+    }
 }

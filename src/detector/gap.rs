@@ -139,11 +139,25 @@ pub fn gap_hypotheses(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Vec<GapHypothesis> {
-    let mut out = Vec::new();
+    gap_hypotheses_on(cloud, segments, support, hand, config, false)
+}
+
+/// [`gap_hypotheses`], the segments spread over rayon's current pool when
+/// `parallel`: the same hypotheses in the same order either way.
+pub(crate) fn gap_hypotheses_on(
+    cloud: &Cloud,
+    segments: &[Segment],
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+    parallel: bool,
+) -> Vec<GapHypothesis> {
     let fixed = structure(cloud, segments, config);
-    for (seg, &fixed) in segments.iter().zip(&fixed) {
-        if fixed || support.is_some_and(|s| s.holds(cloud, seg, config)) {
-            continue;
+    let of_segment = |k: usize| {
+        let seg = &segments[k];
+        let mut out = Vec::new();
+        if fixed[k] || support.is_some_and(|s| s.holds(cloud, seg, config)) {
+            return out;
         }
         let axes = [
             (seg.minor, seg.major, seg.major_extent),
@@ -166,8 +180,12 @@ pub fn gap_hypotheses(
                 }
             }
         }
-    }
-    out
+        out
+    };
+    super::ordered_map(parallel, segments.len(), of_segment)
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// The hypothesis on `seg` with closing axis `closing` (in the segment's

@@ -222,62 +222,130 @@ impl Detection {
     }
 }
 
-/// The detector: a configuration and a hand.
+/// The detector: a configuration, a hand, and how many threads one frame may use.
 #[derive(Clone, Debug)]
 pub struct Detector {
     pub config: DetectorConfig,
     pub hand: GripperModel,
+    /// Threads for one frame (`detect --threads`; 1: the calling thread
+    /// alone, as `eval` runs it, one scene a thread). The output is the same
+    /// for any number.
+    pub threads: usize,
 }
 
 fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
+/// `f` of 0..n in order, spread over rayon's current pool when `parallel`:
+/// the same values either way.
+pub(crate) fn ordered_map<R: Send>(
+    parallel: bool,
+    n: usize,
+    f: impl Fn(usize) -> R + Sync + Send,
+) -> Vec<R> {
+    use rayon::prelude::*;
+    if parallel {
+        (0..n).into_par_iter().map(f).collect()
+    } else {
+        (0..n).map(f).collect()
+    }
+}
+
 impl Detector {
     pub fn new(config: DetectorConfig, hand: GripperModel) -> Detector {
-        Detector { config, hand }
+        Detector {
+            config,
+            hand,
+            threads: 1,
+        }
+    }
+
+    /// The same detector on `threads` threads for each frame.
+    pub fn with_threads(self, threads: usize) -> Detector {
+        Detector {
+            threads: threads.max(1),
+            ..self
+        }
     }
 
     /// Runs the whole pipeline on one frame.
     pub fn detect(&self, frame: &Frame) -> Detection {
+        if self.threads > 1
+            && let Ok(pool) = rayon::ThreadPoolBuilder::new()
+                .num_threads(self.threads)
+                .build()
+        {
+            return pool.install(|| self.run(frame, true));
+        }
+        self.run(frame, false)
+    }
+
+    /// The pipeline; with `parallel`, rows, segments and hypotheses are
+    /// spread over rayon's current pool, and the edges are found while the
+    /// segments grow.
+    fn run(&self, frame: &Frame, parallel: bool) -> Detection {
         let (cfg, hand) = (&self.config, &self.hand);
         let start = Instant::now();
         let mut timings = Timings::default();
 
         let t = Instant::now();
-        let cloud = cloud::build_cloud(frame, cfg);
+        let cloud = cloud::build_cloud_on(frame, cfg, parallel);
         timings.cloud_ms = ms_since(t);
 
-        let t = Instant::now();
-        let segmentation = segments::grow_segments(&cloud, cfg);
-        timings.segments_ms = ms_since(t);
-
-        let t = Instant::now();
-        let support = match frame.support_plane {
-            Some(plane) if cfg.stages.support => Some(support::named_support(&cloud, plane, cfg)),
-            _ => support::find_support(&cloud, cfg),
+        // The segments, support and gap test on one side, the edges on the other.
+        let shapes = || {
+            let t = Instant::now();
+            let segmentation = segments::grow_segments(&cloud, cfg);
+            let segments_ms = ms_since(t);
+            let t = Instant::now();
+            let support = match frame.support_plane {
+                Some(plane) if cfg.stages.support => {
+                    Some(support::named_support(&cloud, plane, cfg))
+                }
+                _ => support::find_support(&cloud, cfg),
+            };
+            let hypotheses = gap::gap_hypotheses_on(
+                &cloud,
+                &segmentation.segments,
+                support.as_ref(),
+                hand,
+                cfg,
+                parallel,
+            );
+            (segmentation, support, hypotheses, segments_ms, ms_since(t))
         };
-        let hypotheses =
-            gap::gap_hypotheses(&cloud, &segmentation.segments, support.as_ref(), hand, cfg);
-        timings.gap_ms = ms_since(t);
+        let edges = || {
+            let t = Instant::now();
+            (edges::detect_edges(frame, &cloud, cfg), ms_since(t))
+        };
+        let ((segmentation, support, hypotheses, segments_ms, gap_ms), (edges, edges_ms)) =
+            if parallel {
+                rayon::join(shapes, edges)
+            } else {
+                (shapes(), edges())
+            };
+        timings.segments_ms = segments_ms;
+        timings.gap_ms = gap_ms;
+        timings.edges_ms = edges_ms;
 
         let t = Instant::now();
-        let edges = edges::detect_edges(frame, &cloud, cfg);
-        timings.edges_ms = ms_since(t);
-
-        let t = Instant::now();
-        let lines: Vec<boundary::BoundaryLines> = hypotheses
-            .iter()
-            .map(|h| boundary::boundary_lines(&cloud, &edges, h, support.as_ref(), hand, cfg))
-            .collect();
+        let lines = ordered_map(parallel, hypotheses.len(), |k| {
+            boundary::boundary_lines(&cloud, &edges, &hypotheses[k], support.as_ref(), hand, cfg)
+        });
         timings.boundary_ms = ms_since(t);
 
         let t = Instant::now();
-        let occlusions: Vec<occlusion::Occlusion> = hypotheses
-            .iter()
-            .zip(&lines)
-            .map(|(h, l)| occlusion::occlusion_filter(&cloud, h, l, support.as_ref(), hand, cfg))
-            .collect();
+        let occlusions = ordered_map(parallel, hypotheses.len(), |k| {
+            occlusion::occlusion_filter(
+                &cloud,
+                &hypotheses[k],
+                &lines[k],
+                support.as_ref(),
+                hand,
+                cfg,
+            )
+        });
         timings.occlusion_ms = ms_since(t);
 
         let t = Instant::now();
