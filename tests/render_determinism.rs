@@ -84,3 +84,55 @@ fn no_shadow_map_renders_the_same_and_refuses_shadows() {
     let refused = render(&without, true).unwrap_err().to_string();
     assert!(refused.contains("shadow map"), "{refused}");
 }
+
+/// A worker hands one GL context from scene to scene: a model rendered in
+/// a context that rendered another model first comes out as from a fresh one.
+#[test]
+fn a_context_handed_on_renders_as_a_fresh_one() {
+    use edgegrasp::sim::mujoco::OffscreenContext;
+    let cam = r#"<camera name="cam" pos="0 -.4 .45" xyaxes="1 0 0 0 .75 .66" fovy="45"/>"#;
+    let first = common::world(
+        200,
+        150,
+        r#"<body pos="0 0 .03" euler="0 0 20"><freejoint/><geom type="box" size=".05 .02 .03" rgba=".8 .2 .1 1"/></body>"#,
+        cam,
+    );
+    let second = common::world(
+        160,
+        120,
+        r#"<body pos=".02 0 .04"><freejoint/><geom type="cylinder" size=".03 .04" rgba=".1 .3 .8 1"/></body>"#,
+        cam,
+    );
+    let render = |xml: &str, context: Option<OffscreenContext>| {
+        let model = Model::from_xml_str(xml).unwrap();
+        let mut data = Data::new(&model).unwrap();
+        data.forward();
+        let mut renderer = match context {
+            Some(c) => Renderer::in_context(&model, c).unwrap(),
+            None => Renderer::new(&model).unwrap(),
+        };
+        let view =
+            render_camera(&mut renderer, &mut data, "cam", &RenderOptions::default()).unwrap();
+        (view, renderer.into_context().expect("the context back"))
+    };
+    let (fresh, _) = render(&first, None);
+    let (other, context) = render(&second, None);
+    assert_eq!(other.frame.width(), 160);
+    let (handed, context) = render(&first, Some(context));
+    let (again, _) = render(&second, Some(context));
+    for ((a, b), what) in [((&fresh, &handed), "first"), ((&other, &again), "second")] {
+        assert!(a.frame.color == b.frame.color, "{what}: colour differs");
+        assert!(
+            a.frame
+                .depth
+                .iter()
+                .zip(&b.frame.depth)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{what}: depth differs"
+        );
+        assert!(
+            a.segmentation == b.segmentation,
+            "{what}: segmentation differs"
+        );
+    }
+}

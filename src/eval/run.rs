@@ -93,10 +93,21 @@ pub const PICTURED_SCENES: usize = 4;
 
 /// Generates, renders, detects, labels and executes one scene.
 pub fn evaluate_scene(suite: &Suite, index: usize, config: &EvalConfig) -> Result<SceneResult> {
+    evaluate_scene_in(suite, index, config, &mut None)
+}
+
+/// [`evaluate_scene`], rendering in the GL context `gl` holds (a worker's,
+/// kept from scene to scene).
+pub fn evaluate_scene_in(
+    suite: &Suite,
+    index: usize,
+    config: &EvalConfig,
+    gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
+) -> Result<SceneResult> {
     let scene = generate(suite, index)?;
     let t = Instant::now();
     let model = Model::from_xml_str(&scene.mjcf())?;
-    let view = scene.render_with(&model, 0)?;
+    let view = scene.render_in(&model, 0, gl)?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let Detection {
@@ -421,8 +432,8 @@ pub struct RunRecords {
 }
 
 /// Evaluates every scene of a suite (of `shard`, when given) in parallel on
-/// rayon's pool (each worker builds its own MuJoCo model, data and GL context
-/// per scene), with a progress bar, and returns the files of the run folder
+/// rayon's pool (each worker builds its own MuJoCo model and data per scene,
+/// and keeps one GL context from scene to scene), with a progress bar, and returns the files of the run folder
 /// ([`run_files`]).
 pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
     evaluate_shard(suite, config, None)
@@ -460,17 +471,20 @@ pub fn evaluate_resumable(
     let bar = progress_bar(indices.len(), "scenes", format!("eval {}", suite.name));
     let outcomes: Vec<(usize, Result<SceneResult>)> = indices
         .into_par_iter()
-        .map(|i| {
-            let r = evaluate_scene(suite, i, config).and_then(|s| {
-                if let Some(c) = checkpoint {
-                    let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                    c.save(&s, n)?;
-                }
-                Ok(s)
-            });
-            bar.inc(1);
-            (i, r)
-        })
+        .map_init(
+            || None,
+            |gl, i| {
+                let r = evaluate_scene_in(suite, i, config, gl).and_then(|s| {
+                    if let Some(c) = checkpoint {
+                        let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                        c.save(&s, n)?;
+                    }
+                    Ok(s)
+                });
+                bar.inc(1);
+                (i, r)
+            },
+        )
         .collect();
     bar.finish_and_clear();
     let mut results: Vec<SceneResult> = std::mem::take(&mut done).into_values().collect();

@@ -215,14 +215,30 @@ impl Scene {
     /// [`Scene::render_frame`] with the scene's model already compiled
     /// (from [`Scene::mjcf`]), so a caller that simulates it too compiles it once.
     pub fn render_with(&self, model: &crate::sim::mujoco::Model, frame: u64) -> Result<SceneView> {
-        use crate::sim::mujoco::{Data, RenderOptions, Renderer};
+        self.render_in(model, frame, &mut None)
+    }
+
+    /// [`Scene::render_with`] in the GL context `gl` holds (made when it
+    /// holds none), handed back into it for the next scene on this thread.
+    pub fn render_in(
+        &self,
+        model: &crate::sim::mujoco::Model,
+        frame: u64,
+        gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
+    ) -> Result<SceneView> {
+        use crate::sim::mujoco::{Data, OffscreenContext, RenderOptions, Renderer};
         let mut data = Data::new(model)?;
-        let mut renderer = Renderer::new(model)?;
+        let context = match gl.take() {
+            Some(c) => c,
+            None => OffscreenContext::new()?,
+        };
+        let mut renderer = Renderer::in_context(model, context)?;
         let options = RenderOptions {
             hidden_groups: vec![crate::gripper::GRIPPER_GEOM_GROUP],
             ..Default::default()
         };
         let clean = crate::sim::render_camera(&mut renderer, &mut data, "camera", &options)?;
+        *gl = renderer.into_context();
         let noise_seed =
             (self.seed ^ NOISE_STREAM).wrapping_add(frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let noisy = crate::sensor::noise::apply(&clean.frame, &self.noise, noise_seed);

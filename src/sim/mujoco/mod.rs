@@ -23,7 +23,7 @@ mod render;
 pub use data::{Contact, Data, Warning};
 pub use gl::{GlBackend, gl_backend};
 pub use model::{Model, ObjectKind};
-pub use render::{RenderOptions, RenderedImages, Renderer};
+pub use render::{OffscreenContext, RenderOptions, RenderedImages, Renderer};
 
 use crate::error::{Error, Result};
 use std::cell::RefCell;

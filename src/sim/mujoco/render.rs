@@ -47,6 +47,19 @@ pub struct RenderedImages {
     pub segmentation: Vec<u32>,
 }
 
+/// An off-screen GL context a thread hands from one renderer to the next
+/// ([`Renderer::in_context`], [`Renderer::into_context`]), so that a worker
+/// rendering scene after scene makes one. Not `Send`: it belongs to the
+/// thread that made it.
+pub struct OffscreenContext(GlContext);
+
+impl OffscreenContext {
+    pub fn new() -> Result<OffscreenContext> {
+        super::init()?;
+        Ok(OffscreenContext(GlContext::new()?))
+    }
+}
+
 /// An off-screen renderer for one model at a fixed resolution (the model's
 /// off-screen size when the renderer was made). Not `Send`: its GL context
 /// belongs to the thread that made it.
@@ -59,8 +72,9 @@ pub struct Renderer<'m> {
     perturb: ffi::mjvPerturb,
     width: u32,
     height: u32,
-    // Declared last so it is dropped after MuJoCo's GL objects are freed.
-    gl: GlContext,
+    // Declared last so it is dropped after MuJoCo's GL objects are freed;
+    // None only once `into_context` has taken it.
+    gl: Option<GlContext>,
 }
 
 const MAX_GEOMS: i32 = 10_000;
@@ -77,12 +91,16 @@ fn default_with<T>(init: unsafe extern "C" fn(*mut T)) -> Box<T> {
 impl<'m> Renderer<'m> {
     /// Makes a GL context and uploads the model's meshes and textures.
     pub fn new(model: &'m Model) -> Result<Renderer<'m>> {
-        super::init()?;
+        Self::in_context(model, OffscreenContext::new()?)
+    }
+
+    /// [`Renderer::new`] in a context another renderer handed back.
+    pub fn in_context(model: &'m Model, context: OffscreenContext) -> Result<Renderer<'m>> {
         let (width, height) = model.offscreen_size();
         if width == 0 || height == 0 {
             return Err(Error::Usage("the model's off-screen size is zero".into()));
         }
-        let mut gl = GlContext::new()?;
+        let OffscreenContext(mut gl) = context;
         gl.make_current()?;
         let mut scene = default_with(ffi::mjv_defaultScene);
         let mut context = default_with(ffi::mjr_defaultContext);
@@ -105,7 +123,7 @@ impl<'m> Renderer<'m> {
             context,
             width,
             height,
-            gl,
+            gl: Some(gl),
         };
         if renderer.context.offWidth < width as i32 || renderer.context.offHeight < height as i32 {
             return Err(Error::Gl(format!(
@@ -120,6 +138,25 @@ impl<'m> Renderer<'m> {
         (self.width, self.height)
     }
 
+    /// Frees the model's GL objects and hands back the context, for the
+    /// next model's renderer on this thread; None if it could not be made
+    /// current to free them (then it is destroyed, and they with it).
+    pub fn into_context(mut self) -> Option<OffscreenContext> {
+        let mut gl = self.gl.take()?;
+        gl.make_current().ok()?;
+        // SAFETY: the context is current; the mjrContext was made in it and
+        // is freed once (Drop skips it once `gl` is taken).
+        unsafe { ffi::mjr_freeContext(&mut *self.context) };
+        Some(OffscreenContext(gl))
+    }
+
+    fn make_current(&mut self) -> Result<()> {
+        match self.gl.as_mut() {
+            Some(gl) => gl.make_current(),
+            None => Err(Error::Gl("the renderer's context was handed on".into())),
+        }
+    }
+
     /// Renders model camera `camera` in the state `data`.
     pub fn render(
         &mut self,
@@ -128,7 +165,7 @@ impl<'m> Renderer<'m> {
         options: &RenderOptions,
     ) -> Result<RenderedImages> {
         self.check(data, camera, options)?;
-        self.gl.make_current()?;
+        self.make_current()?;
         self.camera.type_ = ffi::mjtCamera::mjCAMERA_FIXED as i32;
         self.camera.fixedcamid = camera as i32;
         for (group, visible) in self.option.geomgroup.iter_mut().enumerate() {
@@ -282,8 +319,9 @@ impl<'m> Renderer<'m> {
 impl Drop for Renderer<'_> {
     fn drop(&mut self) {
         // Free MuJoCo's GL objects while their context is current; if it cannot
-        // be made current, the context's own destruction releases them.
-        if self.gl.make_current().is_ok() {
+        // be made current, the context's own destruction releases them (and
+        // after `into_context` they are freed already).
+        if self.make_current().is_ok() {
             // SAFETY: context and scene were made in `new` and are freed once.
             unsafe { ffi::mjr_freeContext(&mut *self.context) };
         }
