@@ -4,7 +4,23 @@
 mod common;
 
 use edgegrasp::sim::mujoco::{Data, Model, RenderOptions, Renderer};
-use edgegrasp::sim::render_camera;
+use edgegrasp::sim::{CameraView, render_camera};
+
+/// Colour, depth (bit for bit) and segmentation are the same.
+fn assert_same(a: &CameraView, b: &CameraView, what: &str) {
+    assert!(a.frame.color == b.frame.color, "{what}: colour differs");
+    let same_depth = a
+        .frame
+        .depth
+        .iter()
+        .zip(&b.frame.depth)
+        .all(|(x, y)| x.to_bits() == y.to_bits());
+    assert!(same_depth, "{what}: depth differs");
+    assert!(
+        a.segmentation == b.segmentation,
+        "{what}: segmentation differs"
+    );
+}
 
 #[test]
 fn same_state_renders_bit_identically() {
@@ -25,20 +41,8 @@ fn same_state_renders_bit_identically() {
     let b = render_camera(&mut first, &mut data, "cam", &options).unwrap();
     let mut second = Renderer::new(&model).unwrap();
     let c = render_camera(&mut second, &mut data, "cam", &options).unwrap();
-    for (other, what) in [(&b, "same renderer"), (&c, "second renderer")] {
-        assert!(a.frame.color == other.frame.color, "{what}: colour differs");
-        let same_depth = a
-            .frame
-            .depth
-            .iter()
-            .zip(&other.frame.depth)
-            .all(|(x, y)| x.to_bits() == y.to_bits());
-        assert!(same_depth, "{what}: depth differs");
-        assert!(
-            a.segmentation == other.segmentation,
-            "{what}: segmentation differs"
-        );
-    }
+    assert_same(&a, &b, "same renderer");
+    assert_same(&a, &c, "second renderer");
     // The scene is not trivially empty: three bodies are in view.
     let mut bodies_seen: Vec<u32> = a.segmentation.clone();
     bodies_seen.sort_unstable();
@@ -70,17 +74,11 @@ fn no_shadow_map_renders_the_same_and_refuses_shadows() {
         };
         render_camera(&mut renderer, &mut data, "cam", &options)
     };
-    let a = render(&with_map, false).unwrap();
-    let b = render(&without, false).unwrap();
-    assert!(a.frame.color == b.frame.color, "colour differs");
-    let same_depth = a
-        .frame
-        .depth
-        .iter()
-        .zip(&b.frame.depth)
-        .all(|(x, y)| x.to_bits() == y.to_bits());
-    assert!(same_depth, "depth differs");
-    assert!(a.segmentation == b.segmentation, "segmentation differs");
+    assert_same(
+        &render(&with_map, false).unwrap(),
+        &render(&without, false).unwrap(),
+        "without a shadow map",
+    );
     let refused = render(&without, true).unwrap_err().to_string();
     assert!(refused.contains("shadow map"), "{refused}");
 }
@@ -120,19 +118,6 @@ fn a_context_handed_on_renders_as_a_fresh_one() {
     assert_eq!(other.frame.width(), 160);
     let (handed, context) = render(&first, Some(context));
     let (again, _) = render(&second, Some(context));
-    for ((a, b), what) in [((&fresh, &handed), "first"), ((&other, &again), "second")] {
-        assert!(a.frame.color == b.frame.color, "{what}: colour differs");
-        assert!(
-            a.frame
-                .depth
-                .iter()
-                .zip(&b.frame.depth)
-                .all(|(x, y)| x.to_bits() == y.to_bits()),
-            "{what}: depth differs"
-        );
-        assert!(
-            a.segmentation == b.segmentation,
-            "{what}: segmentation differs"
-        );
-    }
+    assert_same(&fresh, &handed, "first model");
+    assert_same(&other, &again, "second model");
 }
