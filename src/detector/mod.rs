@@ -269,7 +269,8 @@ impl Detector {
         }
     }
 
-    /// Runs the whole pipeline on one frame.
+    /// Runs the whole pipeline on one frame (on the calling thread alone
+    /// when a pool of `threads` cannot be made).
     pub fn detect(&self, frame: &Frame) -> Detection {
         if self.threads > 1
             && let Ok(pool) = rayon::ThreadPoolBuilder::new()
