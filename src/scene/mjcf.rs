@@ -9,8 +9,8 @@ pub const TABLE_HALF: [f64; 3] = [0.4, 0.3, 0.02];
 /// Bin walls: inner half sizes along x and y, height (m).
 pub const BIN_INNER: [f64; 2] = [0.2, 0.15];
 pub const BIN_HEIGHT: f64 = 0.08;
-/// Sliding friction of the table top and of the bin's walls (MuJoCo's
-/// default geom friction), which the rapier world copies.
+/// Sliding friction of the table top, and of the bin's walls (MuJoCo's
+/// default geom friction); the rapier world copies both.
 pub const TABLE_FRICTION: f64 = 0.8;
 pub const WALL_FRICTION: f64 = 1.0;
 /// Where the gripper waits, far above the table.

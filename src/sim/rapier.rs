@@ -98,7 +98,7 @@ pub struct BodySpec {
 /// (world frame, z up). The table top is the plane z = 0, unbounded, as
 /// MuJoCo's table plane collides: an object overhanging the table's edge
 /// (a cup's handle) rests on it in both engines.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct WorldSpec {
     /// Sliding friction of the table top.
     pub table_friction: f64,
