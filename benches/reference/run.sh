@@ -4,13 +4,13 @@
 # and organized edges (pcl_first_stages.cpp) against `edgegrasp detect` on
 # the same organized clouds, each run REPEAT times, medians printed.
 #
-# usage: benches/reference/run.sh [REAL_DATA_DIR] (default ../shared/data/real)
+# usage: benches/reference/run.sh [REAL_DATA_DIR] (default tests/data/real)
 # needs: libpcl-dev (Debian 12: PCL 1.13), g++, pkg-config, python3 with numpy
 # and Pillow, and a release build (cargo build --release).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
-data="${1:-$root/../shared/data/real}"
+data="${1:-$root/tests/data/real}"
 repeat="${REPEAT:-5}"
 core="${CORE:-0}"
 work="$(mktemp -d)"
