@@ -193,30 +193,30 @@ impl OpenHand {
         obstacles: &'o [(Option<&'a str>, Obstacle<'o>)],
     ) -> Option<(&'static str, Option<&'a str>, &'o Obstacle<'o>)> {
         obstacles.iter().find_map(|(name, ob)| {
-            if ob.overlaps_box(self.palm_half, &self.palm) {
-                Some(("palm", *name, ob))
-            } else {
-                [1.0, -1.0]
-                    .iter()
-                    .any(|&s| ob.overlaps_box(self.finger_half, &self.finger_at(s, self.open)))
-                    .then_some(("finger", *name, ob))
-            }
+            ["palm", "finger"]
+                .into_iter()
+                .find(|part| self.part_overlaps(part, ob, 0.0))
+                .map(|part| (part, *name, ob))
         })
     }
 
-    /// How deep `part` ("palm" or "finger") enters `obstacle`: bisected on
-    /// the inward offset of its box's faces.
+    /// Whether `part` ("palm", or either "finger"), its box's faces moved
+    /// `inset` inwards, overlaps `obstacle`.
+    fn part_overlaps(&self, part: &str, obstacle: &Obstacle, inset: f64) -> bool {
+        let shrink = |half: Vector3<f64>| half.map(|h| (h - inset).max(0.0));
+        if part == "palm" {
+            obstacle.overlaps_box(shrink(self.palm_half), &self.palm)
+        } else {
+            [1.0, -1.0].iter().any(|&s| {
+                obstacle.overlaps_box(shrink(self.finger_half), &self.finger_at(s, self.open))
+            })
+        }
+    }
+
+    /// How deep `part` enters `obstacle`: bisected on the inward offset of
+    /// its box's faces.
     fn depth_into(&self, part: &str, obstacle: &Obstacle) -> f64 {
-        let overlaps = |inset: f64| {
-            let shrink = |half: Vector3<f64>| half.map(|h| (h - inset).max(0.0));
-            if part == "palm" {
-                obstacle.overlaps_box(shrink(self.palm_half), &self.palm)
-            } else {
-                [1.0, -1.0].iter().any(|&s| {
-                    obstacle.overlaps_box(shrink(self.finger_half), &self.finger_at(s, self.open))
-                })
-            }
-        };
+        let overlaps = |inset: f64| self.part_overlaps(part, obstacle, inset);
         let (mut lo, mut hi) = (0.0, MAX_COLLISION_DEPTH);
         if overlaps(hi) {
             return hi;
