@@ -16,6 +16,9 @@ use rand_chacha::rand_core::SeedableRng;
 
 /// Objects count as at rest below this speed (m/s) (angular speed times 5 cm counts too).
 pub const REST_SPEED: f64 = 1e-3;
+/// The coarse settling phase ends below this speed (m/s): 4 ms steps leave
+/// a pile trembling at 1-3 mm/s, which the fine phase stills.
+pub const NEARLY_AT_REST_SPEED: f64 = 5e-3;
 /// Longest settling phase (simulated s).
 pub const MAX_SETTLE_S: f64 = 5.0;
 /// Clearance kept between objects placed side by side (m).
@@ -174,28 +177,77 @@ pub fn place_packed(defs: Vec<ObjectDef>, rng: &mut ChaCha8Rng) -> (Vec<SceneObj
     })
 }
 
-/// Steps the scene until every object is at rest (or `MAX_SETTLE_S`), and returns the settled poses.
+/// Time step of settling's first, coarse phase (s): twice the scene's 2 ms.
+/// A step costs the same at either size, so the coarse phase halves the steps
+/// of a pile's fall; MuJoCo softens the 5 ms contacts to 2 steps (8 ms) there,
+/// which the fine phase then stiffens again.
+pub const COARSE_SETTLE_TIMESTEP: f64 = 0.004;
+
+/// Which phases of settling to run.
+#[derive(Clone, Copy, PartialEq)]
+enum Phases {
+    /// Only the coarse phase: for a drop box, whose contents settle again once it goes.
+    Coarse,
+    /// The coarse phase, then the fine one.
+    CoarseThenFine,
+}
+
+/// Settles the scene in up to two phases, each for at most `MAX_SETTLE_S`: at
+/// `COARSE_SETTLE_TIMESTEP` until nearly at rest, then, from that state, at
+/// the scene's own time step until at rest, so the poses rest under the
+/// contacts the trials use. Returns the settled poses, the simulated time and
+/// the last maximum speed.
 fn settle(
     support: Support,
     objects: &[SceneObject],
     walls: Option<Walls>,
+    phases: Phases,
     camera: &SceneCamera,
     gripper: &GripperModel,
 ) -> Result<(Vec<SceneObject>, f64, f64)> {
     let xml = mjcf::scene_mjcf(&support, objects, walls, camera, gripper);
-    let model = Model::from_xml_str(&xml)?;
+    let mut model = Model::from_xml_str(&xml)?;
+    let fine = model.timestep();
+    model.set_timestep(COARSE_SETTLE_TIMESTEP)?;
+    let (qpos, qvel, coarse_s, coarse_speed) = {
+        let mut data = Data::new(&model)?;
+        let (t, speed) = step_until_at_rest(&mut data, objects.len(), NEARLY_AT_REST_SPEED)?;
+        (data.qpos().to_vec(), data.qvel().to_vec(), t, speed)
+    };
+    model.set_timestep(fine)?;
     let mut data = Data::new(&model)?;
-    let bodies: Vec<usize> = objects
+    data.qpos_mut().copy_from_slice(&qpos);
+    data.qvel_mut().copy_from_slice(&qvel);
+    data.forward();
+    let (fine_s, speed) = match phases {
+        Phases::Coarse => (0.0, coarse_speed),
+        Phases::CoarseThenFine => step_until_at_rest(&mut data, objects.len(), REST_SPEED)?,
+    };
+    let settled = objects
         .iter()
-        .map(|o| model.id(ObjectKind::Body, &o.body).expect("object body"))
+        .map(|o| {
+            let b = model.id(ObjectKind::Body, &o.body).expect("object body");
+            SceneObject {
+                pos: data.body_pos(b),
+                quat: data.body_quat(b),
+                ..o.clone()
+            }
+        })
         .collect();
+    Ok((settled, coarse_s + fine_s, speed))
+}
+
+/// Steps until the first `objects` free bodies have been slower than
+/// `REST_SPEED` at two checks 50 ms apart, or for `MAX_SETTLE_S`. Returns the
+/// simulated time and the last maximum speed.
+fn step_until_at_rest(data: &mut Data, objects: usize, rest_speed: f64) -> Result<(f64, f64)> {
     let (mut t, mut calm) = (0.0, 0);
     let mut speed = f64::MAX;
     while t < MAX_SETTLE_S && calm < 2 {
         data.step_for(0.05)
             .map_err(|w| Error::MuJoCo(format!("settling diverged: {w}")))?;
         t += 0.05;
-        speed = (0..objects.len())
+        speed = (0..objects)
             .map(|k| {
                 let v = &data.qvel()[6 * k..6 * k + 6];
                 let lin = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -203,18 +255,9 @@ fn settle(
                 lin.max(ang)
             })
             .fold(0.0, f64::max);
-        calm = if speed < REST_SPEED { calm + 1 } else { 0 };
+        calm = if speed < rest_speed { calm + 1 } else { 0 };
     }
-    let settled = objects
-        .iter()
-        .zip(&bodies)
-        .map(|(o, &b)| SceneObject {
-            pos: data.body_pos(b),
-            quat: data.body_quat(b),
-            ..o.clone()
-        })
-        .collect();
-    Ok((settled, t, speed))
+    Ok((t, speed))
 }
 
 /// Whether an object still stands on the support.
@@ -310,12 +353,30 @@ fn settle_scene(
         Mode::Bin => Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
         Mode::Single | Mode::Packed => None,
     };
-    let (settled, mut total, mut speed) = settle(support, &objects, drop_box, camera, gripper)?;
+    let (settled, mut total, mut speed) = settle(
+        support,
+        &objects,
+        drop_box,
+        if drop_box.is_some() {
+            Phases::Coarse
+        } else {
+            Phases::CoarseThenFine
+        },
+        camera,
+        gripper,
+    )?;
     if drop_box.is_none() && settled.iter().all(on_support) {
         return Ok((settled, total, speed));
     }
     let settled = keep_on_support(settled, removed);
-    let (again, t, s) = settle(support, &settled, None, camera, gripper)?;
+    let (again, t, s) = settle(
+        support,
+        &settled,
+        None,
+        Phases::CoarseThenFine,
+        camera,
+        gripper,
+    )?;
     total += t;
     speed = s;
     Ok((keep_on_support(again, removed), total, speed))
@@ -329,7 +390,14 @@ pub fn resettle(
     objects: Vec<SceneObject>,
     removed: &mut Vec<String>,
 ) -> Result<(Vec<SceneObject>, SettleReport)> {
-    let (settled, t, speed) = settle(scene.support, &objects, None, &scene.camera, &scene.gripper)?;
+    let (settled, t, speed) = settle(
+        scene.support,
+        &objects,
+        None,
+        Phases::CoarseThenFine,
+        &scene.camera,
+        &scene.gripper,
+    )?;
     let report = SettleReport {
         simulated_s: t,
         max_speed: speed,

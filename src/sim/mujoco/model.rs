@@ -196,6 +196,18 @@ impl Model {
         self.raw().vis.quality.shadowsize.max(0) as u32
     }
 
+    /// Sets the simulation time step (s) of `Data` stepped afterwards.
+    pub fn set_timestep(&mut self, timestep: f64) -> Result<()> {
+        if !(timestep.is_finite() && timestep > 0.0) {
+            return Err(Error::Usage(format!(
+                "time step {timestep} s must be a positive number"
+            )));
+        }
+        // SAFETY: `&mut self` proves no `Data` borrows the model; a plain double.
+        unsafe { self.raw.as_mut().opt.timestep = timestep };
+        Ok(())
+    }
+
     /// Sets the off-screen buffer size used by renderers created afterwards.
     pub fn set_offscreen_size(&mut self, width: u32, height: u32) -> Result<()> {
         const MAX: u32 = 16384;
