@@ -100,7 +100,7 @@ pub fn scene_mjcf(
     ));
     format!(
         r#"<mujoco model="edgegrasp_scene">
-  <option timestep="0.002" cone="elliptic" impratio="10">
+  <option timestep="0.002" cone="elliptic" impratio="10" jacobian="sparse">
     <flag multiccd="enable"/>
   </option>
   <size njmax="{njmax}" nconmax="{nconmax}"/>
