@@ -98,11 +98,15 @@ fn each_finger_presses_with_the_force_limit_and_the_trial_repeats_exactly() {
     assert_eq!(world.finger_positions(), world2.finger_positions());
 }
 
+/// A box at rest on the table stays within 20 micrometres of MuJoCo's rest
+/// in both engines: the table's contacts are as stiff in rapier as the
+/// objects' (rapier's default for contacts with a fixed body, 60 Hz at
+/// damping ratio 10, let it sink 72 micrometres).
 #[test]
-fn a_settled_scene_stays_put_in_rapier() {
-    let scene = box_scene(0.1);
-    let drift = rapier::hold_still(&scene.rapier_world(), &scene.gripper, 1.0);
-    assert!(drift < 0.002, "the box moved {drift:.4} m in 1 s");
+fn a_box_at_rest_on_the_table_stays_within_20_micrometres_in_both_engines() {
+    let (mujoco, rapier) = held_in_both(&box_scene(0.1));
+    assert!(mujoco < 2e-5, "the box moved {:.1} um in MuJoCo", mujoco * 1e6);
+    assert!(rapier < 2e-5, "the box moved {:.1} um in rapier", rapier * 1e6);
 }
 
 /// A battery (a cylinder 2.6 cm across) lying on its side: rapier has no

@@ -23,7 +23,11 @@
 //! - `DT` 2 ms, MuJoCo's timestep; `SOLVER_ITERATIONS` 8 (rapier's default
 //!   is 4; the squeeze between two stiff pad contacts gets twice that).
 //! - Contacts stiffer than rapier's default (`CONTACT_HZ`,
-//!   `ALLOWED_PENETRATION`), near MuJoCo's pad contacts.
+//!   `ALLOWED_PENETRATION`), near MuJoCo's pad contacts; the same for
+//!   contacts with the table and walls, as MuJoCo's are (rapier's own
+//!   default for contacts with a fixed body, 60 Hz at damping ratio 10, left
+//!   the table's contacts four times softer and the median settled scene
+//!   drifting 0.54 mm instead of 0.14 in `clutter_pile`).
 //! - Friction combines by the maximum of the two colliders' coefficients,
 //!   as MuJoCo combines it; restitution 0 (MuJoCo's contacts do not bounce).
 //! - Rolling and torsional friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm;
@@ -159,6 +163,8 @@ impl RapierWorld {
         world.integration_parameters.contact_recycling = false;
         world.integration_parameters.contact_softness =
             SpringCoefficients::new(CONTACT_HZ, CONTACT_DAMPING_RATIO);
+        world.integration_parameters.static_contact_softness =
+            world.integration_parameters.contact_softness;
         world.integration_parameters.normalized_allowed_linear_error = ALLOWED_PENETRATION;
         let ground = world.insert_body(RigidBodyBuilder::fixed());
         world.insert_collider(
