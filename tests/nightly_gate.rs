@@ -261,7 +261,7 @@ fn the_committed_baselines_are_of_the_suites_and_detector_make_nightly_runs() {
 /// of the span, so objects nearly as wide as the opening get no handle)
 /// loses success@1 on those frames only: the exact McNemar test on the
 /// discordant frames flags it, while the two-proportion test on the same
-/// counts gives p >= 0.01. An identical re-run (here with one worker) is
+/// counts gives p >= 0.01. An identical re-run is
 /// never flagged: every paired p is 1.
 #[test]
 fn the_paired_gate_flags_a_worse_detector_the_unpaired_test_misses() {
@@ -282,7 +282,7 @@ fn the_paired_gate_flags_a_worse_detector_the_unpaired_test_misses() {
     std::fs::write(&worse_config, "opening_clearance = 0.004\n").unwrap();
     let base = run("base", &[]);
     let worse = run("worse", &["--config", worse_config.to_str().unwrap()]);
-    let again = run("again", &["--jobs", "1"]);
+    let again = run("again", &[]);
     let baseline = base.join("summary.json");
     let gate = |run: &std::path::Path| {
         edgegrasp(&[
