@@ -105,8 +105,16 @@ fn each_finger_presses_with_the_force_limit_and_the_trial_repeats_exactly() {
 #[test]
 fn a_box_at_rest_on_the_table_stays_within_20_micrometres_in_both_engines() {
     let (mujoco, rapier) = held_in_both(&box_scene(0.1));
-    assert!(mujoco < 2e-5, "the box moved {:.1} um in MuJoCo", mujoco * 1e6);
-    assert!(rapier < 2e-5, "the box moved {:.1} um in rapier", rapier * 1e6);
+    assert!(
+        mujoco < 2e-5,
+        "the box moved {:.1} um in MuJoCo",
+        mujoco * 1e6
+    );
+    assert!(
+        rapier < 2e-5,
+        "the box moved {:.1} um in rapier",
+        rapier * 1e6
+    );
 }
 
 /// A battery (a cylinder 2.6 cm across) lying on its side: rapier has no
