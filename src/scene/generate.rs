@@ -209,20 +209,24 @@ fn settle(
     let mut model = Model::from_xml_str(&xml)?;
     let fine = model.timestep();
     model.set_timestep(COARSE_SETTLE_TIMESTEP)?;
-    let (qpos, qvel, coarse_s, coarse_speed) = {
-        let mut data = Data::new(&model)?;
-        let (t, speed) = step_until_at_rest(&mut data, objects.len(), NEARLY_AT_REST_SPEED)?;
-        (data.qpos().to_vec(), data.qvel().to_vec(), t, speed)
-    };
-    model.set_timestep(fine)?;
     let mut data = Data::new(&model)?;
-    data.qpos_mut().copy_from_slice(&qpos);
-    data.qvel_mut().copy_from_slice(&qvel);
-    data.forward();
-    let (fine_s, speed) = match phases {
-        Phases::Coarse => (0.0, coarse_speed),
-        Phases::CoarseThenFine => step_until_at_rest(&mut data, objects.len(), REST_SPEED)?,
-    };
+    let (mut total, mut speed) =
+        step_until_at_rest(&mut data, objects.len(), NEARLY_AT_REST_SPEED)?;
+    if phases == Phases::CoarseThenFine {
+        let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
+        drop(data);
+        model.set_timestep(fine)?;
+        data = Data::new(&model)?;
+        data.qpos_mut().copy_from_slice(&qpos);
+        data.qvel_mut().copy_from_slice(&qvel);
+        data.forward();
+        let (t, s) = step_until_at_rest(&mut data, objects.len(), REST_SPEED)?;
+        total += t;
+        speed = s;
+    } else {
+        // The poses of the state handed on (a step leaves them one step behind).
+        data.forward();
+    }
     let settled = objects
         .iter()
         .map(|o| {
@@ -234,11 +238,11 @@ fn settle(
             }
         })
         .collect();
-    Ok((settled, coarse_s + fine_s, speed))
+    Ok((settled, total, speed))
 }
 
 /// Steps until the first `objects` free bodies have been slower than
-/// `REST_SPEED` at two checks 50 ms apart, or for `MAX_SETTLE_S`. Returns the
+/// `rest_speed` at two checks 50 ms apart, or for `MAX_SETTLE_S`. Returns the
 /// simulated time and the last maximum speed.
 fn step_until_at_rest(data: &mut Data, objects: usize, rest_speed: f64) -> Result<(f64, f64)> {
     let (mut t, mut calm) = (0.0, 0);
@@ -353,18 +357,12 @@ fn settle_scene(
         Mode::Bin => Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
         Mode::Single | Mode::Packed => None,
     };
-    let (settled, mut total, mut speed) = settle(
-        support,
-        &objects,
-        drop_box,
-        if drop_box.is_some() {
-            Phases::Coarse
-        } else {
-            Phases::CoarseThenFine
-        },
-        camera,
-        gripper,
-    )?;
+    let phases = match drop_box {
+        Some(_) => Phases::Coarse,
+        None => Phases::CoarseThenFine,
+    };
+    let (settled, mut total, mut speed) =
+        settle(support, &objects, drop_box, phases, camera, gripper)?;
     if drop_box.is_none() && settled.iter().all(on_support) {
         return Ok((settled, total, speed));
     }

@@ -146,8 +146,8 @@ impl Scene {
 
 impl Scene {
     /// The settled scene as rapier simulates it: the table top (the plane
-    /// z = 0, as MuJoCo's table plane collides), the bin's walls where there is one, and every
-    /// object at its pose with its parts, mass and friction.
+    /// z = 0, as MuJoCo's table plane collides), the bin's walls where there
+    /// is one, and every object at its pose with its parts, mass and friction.
     pub fn rapier_world(&self) -> crate::sim::rapier::WorldSpec {
         use crate::geometry::collision::Primitive;
         use nalgebra::Isometry3;
