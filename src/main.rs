@@ -314,7 +314,7 @@ struct DetectArgs {
     /// Also write the paper's Fig. 4 panels into this folder.
     #[arg(long)]
     debug: Option<PathBuf>,
-    /// Threads for the edge detector's frame (the same handles for any number).
+    /// Threads to detect the frame with (the same handles for any number).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
     threads: u16,
 }

@@ -433,8 +433,8 @@ pub struct RunRecords {
 
 /// Evaluates every scene of a suite (of `shard`, when given) in parallel on
 /// rayon's pool (each worker builds its own MuJoCo model and data per scene,
-/// and keeps one GL context from scene to scene), with a progress bar, and returns the files of the run folder
-/// ([`run_files`]).
+/// and keeps one GL context from scene to scene), with a progress bar, and
+/// returns the files of the run folder ([`run_files`]).
 pub fn evaluate(suite: &Suite, config: &EvalConfig) -> Result<Evaluation> {
     evaluate_shard(suite, config, None)
 }
