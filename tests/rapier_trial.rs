@@ -199,6 +199,27 @@ fn a_jar_leaning_on_the_bins_wall_rests_in_both_engines() {
     assert!(rapier < 0.002, "rapier moved the jar {rapier:.4} m");
 }
 
+/// `clutter_pile` scenes 2 and 4 as MuJoCo settles them. In scene 2 a
+/// bottle brush stands on the rim of its head and leans on a tissue pack,
+/// one point contact on each, held by torsional friction about the line
+/// through the two points. With the rolling and torsional friction applied
+/// as impulses after each rapier step, not in its solve, the brush tipped
+/// over (153 mm) and scene 4 moved 6.9 mm.
+#[test]
+fn piles_settled_in_mujoco_rest_in_rapier_within_2_mm() {
+    let suite = edgegrasp::scene::suite::Suite::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/clutter_pile.toml"
+    )))
+    .unwrap();
+    for index in [2, 4] {
+        let scene = edgegrasp::scene::generate::generate(&suite, index).unwrap();
+        let (mujoco, rapier) = held_in_both(&scene);
+        assert!(mujoco < 0.001, "scene {index}: MuJoCo moved {mujoco:.4} m");
+        assert!(rapier < 0.002, "scene {index}: rapier moved {rapier:.4} m");
+    }
+}
+
 #[test]
 fn eval_with_both_engines_reports_their_agreement() {
     let dir = tempfile::tempdir().unwrap();

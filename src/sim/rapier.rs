@@ -31,10 +31,12 @@
 //! - Friction combines by the maximum of the two colliders' coefficients,
 //!   as MuJoCo combines it; restitution 0 (MuJoCo's contacts do not bounce).
 //! - Rolling and torsional friction (`ROLLING_FRICTION`, MuJoCo's 0.2 mm;
-//!   `TORSIONAL_FRICTION`, 1 cm), which rapier does not have, added after
-//!   each step (`resist_rolling_and_spinning`): without them a cylinder
-//!   lying on the table rolled up to 8 mm off MuJoCo's rest in a second, and
-//!   a jar standing on one point of its rim spun about it.
+//!   `TORSIONAL_FRICTION`, 1 cm), which rapier does not have, as joints
+//!   between touching bodies whose force-limited angular motors the solver
+//!   solves with the contacts (`update_rolling_and_torsional_friction`):
+//!   without them a cylinder lying on the table rolled up to 8 mm off
+//!   MuJoCo's rest in a second, and a jar standing on one point of its rim
+//!   spun about it.
 //! - The table top is an unbounded plane, as MuJoCo's table plane collides
 //!   (a box of the table's size let an overhanging cup roll off the edge);
 //!   the bin's walls have MuJoCo's default friction, as in the MJCF.
@@ -83,6 +85,15 @@ pub const ROLLING_FRICTION: f64 = 0.0002;
 /// Torsional friction (m): the same for spinning about the contact normal;
 /// the second friction coefficient of MuJoCo's object geoms.
 pub const TORSIONAL_FRICTION: f64 = 0.01;
+
+/// The velocity gain of the friction joints' motors (1/s, rapier's
+/// acceleration-based motors): high, so that below its torque limit a
+/// motor stops the relative rotation within the step, as static friction does.
+const FRICTION_MOTOR_DAMPING: f64 = 1e4;
+
+/// A contact pair: its two colliders' raw handles, ordered for a
+/// deterministic order of the friction joints.
+type PairKey = ((u32, u32), (u32, u32));
 
 /// A dynamic body of the world.
 #[derive(Clone, Debug)]
@@ -139,6 +150,8 @@ pub struct RapierWorld {
     pads: [ColliderHandle; 2],
     joints: [ImpulseJointHandle; 2],
     hand_colliders: Vec<ColliderHandle>,
+    /// The rolling and torsional friction joint of each touching pair.
+    friction_joints: std::collections::BTreeMap<PairKey, ImpulseJointHandle>,
     hand: GripperModel,
     /// Whether the fingers are closing (driven each step).
     closing: bool,
@@ -252,6 +265,7 @@ impl RapierWorld {
             pads: [pads[0], pads[1]],
             joints: [joints[0], joints[1]],
             hand_colliders: vec![palm, pads[0], pads[1]],
+            friction_joints: Default::default(),
             hand: hand.clone(),
             closing: false,
             time: 0.0,
@@ -264,8 +278,8 @@ impl RapierWorld {
         if self.closing {
             self.drive_fingers();
         }
+        self.update_rolling_and_torsional_friction();
         self.world.step();
-        self.resist_rolling_and_spinning();
         self.time += DT;
         if let Some(mut r) = self.recorder.take() {
             r.offer(self.time, || self.poses());
@@ -274,54 +288,96 @@ impl RapierWorld {
         self.world.quarantine().is_empty()
     }
 
-    /// Rolling and torsional friction, which rapier lacks, applied after
-    /// each step: every contact of an object takes from its angular velocity
-    /// about axes in the contact plane an angular impulse of up to
-    /// `ROLLING_FRICTION` times the contact's normal impulse, and about the
-    /// normal up to `TORSIONAL_FRICTION` times it, and stops that rotation
-    /// where the impulse would reverse it (Coulomb's law, as MuJoCo's condim
-    /// 6 has it). Without them a cylinder lying on the table, at rest in
-    /// MuJoCo, rolls off in rapier within a second (8 mm for a battery), and
-    /// a jar leaning on a bin's wall spins about the one point it stands on.
-    fn resist_rolling_and_spinning(&mut self) {
+    /// Rolling and torsional friction, which rapier's contacts lack, solved
+    /// with them: each touching pair of colliders of which one is an object's
+    /// gets a joint between the two bodies that locks nothing, whose three
+    /// angular velocity motors (target zero) resist the relative rotation
+    /// about the pair's contact normal with up to `TORSIONAL_FRICTION` times
+    /// the pair's normal force, and about the two tangents with up to
+    /// `ROLLING_FRICTION` times it: Coulomb's law for torques, as MuJoCo's
+    /// condim 6 has it, inside the same solve as the contacts. The normal
+    /// force is the last step's. (Applied instead as angular impulses after
+    /// each step, they let a brush balanced on two point contacts tip over
+    /// within 0.1 s, where MuJoCo holds it.) Without them a cylinder lying on
+    /// the table rolls off MuJoCo's rest (8 mm in a second for a battery),
+    /// and a jar leaning on a bin's wall spins about the one point it stands on.
+    fn update_rolling_and_torsional_friction(&mut self) {
+        let mut touching: Vec<(PairKey, RigidBodyHandle, RigidBodyHandle, Vector, f64)> =
+            Vec::new();
         for &(_, handle, _) in &self.bodies {
             let Some(body) = self.world.bodies.get(handle) else {
                 continue;
             };
-            let contacts: Vec<(Vector, f64)> = body
-                .colliders()
-                .iter()
-                .flat_map(|&c| self.world.narrow_phase.contact_pairs_with(c))
-                .filter_map(|pair| {
-                    let impulse = pair.total_impulse();
-                    let magnitude = impulse.length();
-                    (magnitude > 0.0).then(|| (impulse / magnitude, magnitude))
-                })
-                .collect();
-            let Some(body) = self.world.bodies.get_mut(handle) else {
-                continue;
-            };
-            for (normal, impulse) in contacts {
-                let rolling = |w: AngVector| w - normal * w.dot(normal);
-                let spinning = |w: AngVector| normal * w.dot(normal);
-                for (part, arm) in [
-                    (
-                        &rolling as &dyn Fn(AngVector) -> AngVector,
-                        ROLLING_FRICTION,
-                    ),
-                    (&spinning, TORSIONAL_FRICTION),
-                ] {
-                    let before = part(body.angvel());
-                    let speed = before.length();
-                    if speed == 0.0 {
-                        continue;
+            for &c in body.colliders() {
+                for pair in self.world.narrow_phase.contact_pairs_with(c) {
+                    let (mut impulse, mut normal, mut ends) = (0.0, Vector::ZERO, None);
+                    for m in pair.manifolds() {
+                        let i: f64 = m.points.iter().map(|p| p.data.impulse).sum();
+                        if i > 0.0 {
+                            impulse += i;
+                            normal += m.data.normal * i;
+                            ends = m.data.rigid_body1.zip(m.data.rigid_body2);
+                        }
                     }
-                    body.apply_torque_impulse(-before / speed * (arm * impulse), false);
-                    let after = body.angvel();
-                    if part(after).dot(before) <= 0.0 {
-                        body.set_angvel(after - part(after), false);
+                    if let Some((b1, b2)) = ends {
+                        let key = (
+                            pair.collider1.into_raw_parts(),
+                            pair.collider2.into_raw_parts(),
+                        );
+                        touching.push((key, b1, b2, normal.normalize(), impulse / DT));
                     }
                 }
+            }
+        }
+        touching.sort_by_key(|t| t.0);
+        touching.dedup_by_key(|t| t.0);
+        let gone: Vec<PairKey> = self
+            .friction_joints
+            .keys()
+            .filter(|k| touching.binary_search_by_key(k, |t| &t.0).is_err())
+            .copied()
+            .collect();
+        for k in gone {
+            if let Some(j) = self.friction_joints.remove(&k) {
+                self.world.impulse_joints.remove(j, false);
+            }
+        }
+        for (key, b1, b2, normal, force) in touching {
+            let Some(body1) = self.world.bodies.get(b1) else {
+                continue;
+            };
+            let frame = Pose::from_parts(
+                Vector::ZERO,
+                body1.rotation().inverse() * Rotation::from_rotation_arc(Vector::X, normal),
+            );
+            let joint = self
+                .friction_joints
+                .get(&key)
+                .and_then(|&j| self.world.impulse_joints.get_mut(j, false));
+            let data = match joint {
+                Some(j) => &mut j.data,
+                None => {
+                    let j = self.world.impulse_joints.insert(
+                        b1,
+                        b2,
+                        GenericJointBuilder::new(JointAxesMask::empty()).build(),
+                        false,
+                    );
+                    self.friction_joints.insert(key, j);
+                    match self.world.impulse_joints.get_mut(j, false) {
+                        Some(j) => &mut j.data,
+                        None => continue,
+                    }
+                }
+            };
+            data.set_local_frame1(frame);
+            for (axis, arm) in [
+                (JointAxis::AngX, TORSIONAL_FRICTION),
+                (JointAxis::AngY, ROLLING_FRICTION),
+                (JointAxis::AngZ, ROLLING_FRICTION),
+            ] {
+                data.set_motor_velocity(axis, 0.0, FRICTION_MOTOR_DAMPING);
+                data.set_motor_max_force(axis, arm * force);
             }
         }
     }
