@@ -167,3 +167,58 @@ fn detectors_top_handle_on_a_box_lifts_it() {
     let r = run_trial(&mut data, &hand, &grasp, "obj_0", &TrialConfig::default()).unwrap();
     assert_eq!(r.outcome, Outcome::Success, "{r:?} for {grasp:?}");
 }
+
+/// `single_objects` scene 4's battery (a cylinder 2.6 cm across, lying) and
+/// its hypothesis 3, whose fingertips close just below the battery's top
+/// from a tilted approach. Commanded shut at once, MuJoCo's fingers slammed
+/// in at metres a second and drove the battery 9.7 mm into the table, with
+/// 2.5 kN on it; closing at the gripper's speed, the battery sinks less
+/// than 1 mm and no contact presses with more than 200 N (35 N here, with
+/// a 70 N finger force).
+#[test]
+fn fingers_closing_at_the_grippers_speed_do_not_drive_a_battery_into_the_table() {
+    let battery = edgegrasp::scene::objects::by_name("battery").unwrap();
+    let mut scene = common::scene_with(vec![(battery, [0.0, 0.0])]);
+    scene.objects[0].pos = [0.002832, -0.007023, 0.012993];
+    scene.objects[0].quat = [-0.621612, -0.621612, 0.337044, 0.337044];
+    let grasp = Grasp {
+        tip: [0.003808, -0.006979, 0.009896],
+        approach: [-0.229176, 0.346554, -0.909603],
+        closing: [0.819452, 0.573024, 0.011857],
+        opening: 0.058675,
+    };
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
+    let table = model
+        .id(edgegrasp::sim::mujoco::ObjectKind::Geom, "table")
+        .unwrap();
+    // The state at the end of the close: how deep the battery is in the
+    // table, and the largest force on it.
+    let closed = |closing_speed: f64| {
+        let mut data = Data::new(&model).unwrap();
+        let config = TrialConfig {
+            closing_speed,
+            lift: 0.0,
+            hold_s: 0.0,
+            ..TrialConfig::default()
+        };
+        run_trial(&mut data, &scene.gripper, &grasp, "obj_0", &config).unwrap();
+        let depth = data
+            .contacts()
+            .filter(|c| c.geom1 == table || c.geom2 == table)
+            .map(|c| -c.dist)
+            .fold(0.0, f64::max);
+        let force = data.contacts().map(|c| c.normal_force).fold(0.0, f64::max);
+        (depth, force)
+    };
+    let (depth, force) = closed(TrialConfig::default().closing_speed);
+    assert!(
+        depth < 0.001,
+        "the battery sank {depth:.4} m into the table"
+    );
+    assert!(force < 200.0, "a contact pressed with {force:.0} N");
+    let (slammed_depth, _) = closed(1e3);
+    assert!(
+        slammed_depth > 0.005,
+        "commanded shut at once, the battery sank only {slammed_depth:.4} m"
+    );
+}

@@ -7,13 +7,12 @@
 //! The hand: its base (the palm) is a kinematic body moved along the
 //! trial's pre-grasp, approach, lift and hold trajectory; each finger is a
 //! dynamic body on a prismatic joint to the base, held open by a stiff
-//! position motor; to close, each finger moves in at `CLOSING_SPEED` until
-//! its pad touches, then presses with the model's finger force, as a real
-//! gripper's grasp does and as MuJoCo's force-limited position actuator
-//! does far from its target. (MuJoCo's fingers close faster, in a few
-//! milliseconds; rapier's contacts, computed once a step, would let a pad
-//! moving centimetres a step pass through a thin object. A velocity motor
-//! does not serve: rapier's motor impulse is what reaches the target
+//! position motor; to close, each finger moves in at the trial's closing
+//! speed (`TrialConfig::closing_speed`) until its pad touches, then
+//! presses with the model's finger force, as a real gripper's grasp does
+//! and as MuJoCo's force-limited position actuator does once its commanded
+//! position, moving in at the same speed, has passed the pad. (A velocity
+//! motor does not serve: rapier's motor impulse is what reaches the target
 //! speed, not the force limit, so a blocked finger pressed with a tenth of
 //! it; and linear damping on the jointed fingers, tried to cap their
 //! speed, had no effect.) The hand's colliders do not collide with one
@@ -74,8 +73,6 @@ pub const CONTACT_HZ: f64 = 250.0;
 pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 /// Penetration left uncorrected (m); rapier's default is 5 mm.
 pub const ALLOWED_PENETRATION: f64 = 0.0005;
-/// A free finger closes at this speed (m/s; a Franka hand's grasp speed).
-pub const CLOSING_SPEED: f64 = 0.1;
 /// Mass of each finger (kg), MuJoCo's pad.
 pub const FINGER_MASS: f64 = 0.05;
 /// Rolling friction (m): the lever arm of the torque, up to this times the
@@ -153,8 +150,9 @@ pub struct RapierWorld {
     /// The rolling and torsional friction joint of each touching pair.
     friction_joints: std::collections::BTreeMap<PairKey, ImpulseJointHandle>,
     hand: GripperModel,
-    /// Whether the fingers are closing (driven each step).
+    /// Whether the fingers are closing (driven each step), and how fast (m/s).
     closing: bool,
+    closing_speed: f64,
     /// Simulated time since the trial began (s), and the poses sampled along it.
     time: f64,
     recorder: Option<Recorder>,
@@ -268,6 +266,7 @@ impl RapierWorld {
             friction_joints: Default::default(),
             hand: hand.clone(),
             closing: false,
+            closing_speed: TrialConfig::default().closing_speed,
             time: 0.0,
             recorder: None,
         }
@@ -458,7 +457,7 @@ impl RapierWorld {
         self.closing = true;
     }
 
-    /// A real gripper's grasp: each finger moves in at `CLOSING_SPEED`
+    /// A real gripper's grasp: each finger moves in at the closing speed
     /// (the force that reaches it in one step, within the limit) until its
     /// pad touches something, then presses with the force limit.
     fn drive_fingers(&mut self) {
@@ -478,7 +477,7 @@ impl RapierWorld {
                 let push = if touching {
                     limit
                 } else {
-                    (FINGER_MASS * (CLOSING_SPEED - speed) / DT).clamp(-limit, limit)
+                    (FINGER_MASS * (self.closing_speed - speed) / DT).clamp(-limit, limit)
                 };
                 b.reset_forces(true);
                 b.add_force(inward * push, true);
@@ -640,6 +639,7 @@ pub fn run_trial_recorded(
     let open = grasp.opening.clamp(0.0, hand.max_opening) / 2.0;
     let mut w = RapierWorld::new(spec, hand, &start, open);
     w.recorder = record_every_s.map(Recorder::new);
+    w.closing_speed = config.closing_speed;
     let target_body = w.bodies.iter().find(|(n, _, _)| n == target).map(|b| b.1);
     let mut time = 0.0;
     let outcome = (|| -> std::result::Result<Outcome, Outcome> {

@@ -70,6 +70,10 @@ pub struct TrialConfig {
     pub approach_tolerance: f64,
     /// Time given to the fingers to close. (default: 0.6)
     pub close_s: f64,
+    /// Speed at which each finger's commanded position moves in while
+    /// closing (m/s), as a real gripper's grasp speed limits it (a Franka
+    /// hand's or a Robotiq 2F-85's, 0.02-0.15 m/s). (default: 0.1)
+    pub closing_speed: f64,
     /// Lift height. (default: 0.10)
     pub lift: f64,
     /// Hold after the lift. (default: 0.5)
@@ -101,6 +105,7 @@ impl Default for TrialConfig {
             speed: 0.1,
             approach_tolerance: 0.01,
             close_s: 0.6,
+            closing_speed: 0.1,
             lift: 0.10,
             hold_s: 0.5,
             success_rise: 0.05,
@@ -257,6 +262,7 @@ type Phase<T> = std::result::Result<T, Outcome>;
 impl Trial<'_> {
     fn step(&self, data: &mut Data<'_>) -> Phase<()> {
         data.step().map_err(|_| Outcome::Unstable)?;
+
         if let Some(r) = &self.recorder {
             let model = data.model();
             let named = [
@@ -342,13 +348,18 @@ impl Trial<'_> {
         })
     }
 
-    /// Closes with the force limit; returns whether a pad touched the target.
+    /// Closes with the force limit, each finger's commanded position moving
+    /// in at the closing speed (commanded at once, the fingers slammed in at
+    /// metres a second and drove a small object centimetres into the table);
+    /// returns whether a pad touched the target.
     fn close(&self, data: &mut Data<'_>) -> Phase<bool> {
-        for &a in &self.hand.actuators {
-            data.ctrl_mut()[a] = 0.0;
-        }
+        let open = self.hand.actuators.map(|a| data.ctrl_mut()[a]);
         let mut touched_target = false;
-        for _ in 0..(self.config.close_s / self.dt).round() as usize {
+        for k in 1..=(self.config.close_s / self.dt).round() as usize {
+            let travel = self.config.closing_speed * self.dt * k as f64;
+            for (&a, open) in self.hand.actuators.iter().zip(open) {
+                data.ctrl_mut()[a] = (open - travel).max(0.0);
+            }
             self.step(data)?;
             // The table (world body) is no object to slip from.
             touched_target |= self.target_body != 0
