@@ -119,7 +119,7 @@ impl GripperModel {
             minus = finger("minus", -1.0),
         );
         let force = self.finger_force;
-        let kp = force / 0.002; // the full force 2 mm short of the commanded opening
+        let kp = force / FULL_FORCE_LAG;
         let actuator = ["plus", "minus"]
             .map(|side| {
                 format!(
@@ -162,6 +162,11 @@ impl GripperModel {
 
 /// The geom group of every gripper geom: renders hide it from the camera.
 pub const GRIPPER_GEOM_GROUP: usize = 3;
+
+/// How far a finger's commanded position must be inside the finger for its
+/// position actuator to press with the full `finger_force` (m): the
+/// actuator's gain is the force over this.
+pub const FULL_FORCE_LAG: f64 = 0.002;
 
 /// MJCF fragments of a gripper, to be placed in a model's `<worldbody>`,
 /// `<actuator>` and `<equality>` sections. Bodies: `gripper_mocap` (drive it),

@@ -222,3 +222,55 @@ fn fingers_closing_at_the_grippers_speed_do_not_drive_a_battery_into_the_table()
         "commanded shut at once, the battery sank only {slammed_depth:.4} m"
     );
 }
+
+/// The close ends once the squeeze is at rest: the box gripped across its
+/// 5 cm side comes up as it does when the close runs its full 0.6 s, to
+/// within a tenth of a millimetre, and sooner (the fingers, 8 cm apart,
+/// shut on it within 0.15 s at 0.1 m/s).
+#[test]
+fn a_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
+    let scene = box_scene(0.15);
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
+    let grasp = Grasp {
+        tip: TIP,
+        approach: DOWN,
+        closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
+    };
+    let lifted = |close_rest_speed: f64| {
+        let mut data = Data::new(&model).unwrap();
+        let config = TrialConfig {
+            close_rest_speed,
+            ..TrialConfig::default()
+        };
+        run_trial(
+            &mut data,
+            &GripperModel::franka_hand(),
+            &grasp,
+            "obj_0",
+            &config,
+        )
+        .unwrap()
+    };
+    let (early, full) = (lifted(TrialConfig::default().close_rest_speed), lifted(0.0));
+    assert_eq!(early.outcome, Outcome::Success, "{early:?}");
+    assert_eq!(full.outcome, Outcome::Success, "{full:?}");
+    assert!(
+        (early.target_rise - full.target_rise).abs() < 1e-4,
+        "rose {:.5} m after the early close, {:.5} m after the full one",
+        early.target_rise,
+        full.target_rise
+    );
+    let c = TrialConfig::default();
+    let protocol = c.pregrasp_offset / c.speed + c.close_s + c.lift / c.speed + c.hold_s;
+    assert!(
+        (full.simulated_s - protocol).abs() < 0.01,
+        "the full close ran {:.3} s of a {protocol:.3} s protocol",
+        full.simulated_s
+    );
+    assert!(
+        early.simulated_s < protocol - 0.2,
+        "the early close ran {:.3} s of a {protocol:.3} s protocol",
+        early.simulated_s
+    );
+}

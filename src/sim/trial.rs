@@ -7,7 +7,7 @@
 
 use super::mujoco::{Data, Model, ObjectKind};
 use crate::error::{Error, Result};
-use crate::gripper::GripperModel;
+use crate::gripper::{FULL_FORCE_LAG, GripperModel};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -58,6 +58,11 @@ impl Outcome {
     }
 }
 
+/// Two checks this far apart (s) find the grasp at rest, to end the close early.
+pub const CLOSE_REST_CHECK_S: f64 = 0.02;
+/// Angular speeds count as the speed of a point this far from the axis (m).
+pub const ANGULAR_LEVER: f64 = 0.05;
+
 /// Trial protocol parameters (metres, seconds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -74,6 +79,12 @@ pub struct TrialConfig {
     /// closing (m/s), as a real gripper's grasp speed limits it (a Franka
     /// hand's or a Robotiq 2F-85's, 0.02-0.15 m/s). (default: 0.1)
     pub closing_speed: f64,
+    /// The close ends before `close_s` once both fingers press with their
+    /// full force and the world's fastest speed (of a body, or of a point
+    /// `ANGULAR_LEVER` from its axis) has stayed below this at two checks
+    /// 20 ms apart (m/s): what would follow is at rest. 0 runs every close
+    /// to `close_s`. (default: 0.001, settling's rest speed)
+    pub close_rest_speed: f64,
     /// Lift height. (default: 0.10)
     pub lift: f64,
     /// Hold after the lift. (default: 0.5)
@@ -106,6 +117,7 @@ impl Default for TrialConfig {
             approach_tolerance: 0.01,
             close_s: 0.6,
             closing_speed: 0.1,
+            close_rest_speed: 1e-3,
             lift: 0.10,
             hold_s: 0.5,
             success_rise: 0.05,
@@ -131,6 +143,7 @@ struct Hand {
     free_qpos: usize,
     free_qvel: usize,
     slides: [usize; 2],
+    slide_dofs: [usize; 2],
     actuators: [usize; 2],
     pads: [usize; 2],
     geoms: Vec<usize>,
@@ -144,6 +157,10 @@ impl Hand {
                 .ok_or_else(|| Error::Usage(format!("the model has no gripper ({name} missing)")))
         };
         let free = need(ObjectKind::Joint, "gripper_free")?;
+        let slides = [
+            need(ObjectKind::Joint, "gripper_slide_plus")?,
+            need(ObjectKind::Joint, "gripper_slide_minus")?,
+        ];
         let mocap_body = need(ObjectKind::Body, "gripper_mocap")?;
         let geoms = (0..model.ngeom())
             .filter(|&g| {
@@ -158,10 +175,8 @@ impl Hand {
                 .expect("gripper_mocap is a mocap body"),
             free_qpos: model.joint_qpos_address(free),
             free_qvel: model.joint_dof_address(free),
-            slides: [
-                model.joint_qpos_address(need(ObjectKind::Joint, "gripper_slide_plus")?),
-                model.joint_qpos_address(need(ObjectKind::Joint, "gripper_slide_minus")?),
-            ],
+            slides: slides.map(|j| model.joint_qpos_address(j)),
+            slide_dofs: slides.map(|j| model.joint_dof_address(j)),
             actuators: [
                 need(ObjectKind::Actuator, "gripper_plus")?,
                 need(ObjectKind::Actuator, "gripper_minus")?,
@@ -196,6 +211,41 @@ impl Hand {
             data.ctrl_mut()[a] = half_opening;
         }
         data.forward();
+    }
+
+    /// The fastest speed in the world (m/s): of each free body (the
+    /// objects' and the hand's), its linear speed or its angular speed times
+    /// `ANGULAR_LEVER`, as settling measures it; of each finger, its sliding
+    /// speed. Every dof that is no finger's belongs to a free body, six each
+    /// (the scene's MJCF gives objects no other joints); were that not so,
+    /// the largest component counts.
+    fn world_speed(&self, qvel: &[f64]) -> f64 {
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let free: Vec<f64> = qvel
+            .iter()
+            .enumerate()
+            .filter(|(d, _)| !self.slide_dofs.contains(d))
+            .map(|(_, v)| *v)
+            .collect();
+        if !free.len().is_multiple_of(6) {
+            return qvel.iter().fold(0.0, |m, v| m.max(v.abs()));
+        }
+        let bodies = free
+            .chunks_exact(6)
+            .map(|v| norm(&v[..3]).max(norm(&v[3..]) * ANGULAR_LEVER));
+        let fingers = self.slide_dofs.iter().map(|&d| qvel[d].abs());
+        bodies.chain(fingers).fold(0.0, f64::max)
+    }
+
+    /// Whether each finger's commanded position is shut, or far enough
+    /// inside the finger for its actuator to press with its full force
+    /// (`FULL_FORCE_LAG`), so that moving it further in changes nothing.
+    fn squeezing_at_full_force(&self, data: &mut Data<'_>) -> bool {
+        let at: Vec<f64> = self.slides.iter().map(|&q| data.qpos()[q]).collect();
+        self.actuators
+            .iter()
+            .zip(at)
+            .all(|(&a, at)| data.ctrl_mut()[a] <= (at - FULL_FORCE_LAG).max(0.0))
     }
 
     fn touching(&self, data: &Data<'_>) -> bool {
@@ -355,6 +405,8 @@ impl Trial<'_> {
     fn close(&self, data: &mut Data<'_>) -> Phase<bool> {
         let open = self.hand.actuators.map(|a| data.ctrl_mut()[a]);
         let mut touched_target = false;
+        let check_every = (CLOSE_REST_CHECK_S / self.dt).round().max(1.0) as usize;
+        let mut calm = 0;
         for k in 1..=(self.config.close_s / self.dt).round() as usize {
             let travel = self.config.closing_speed * self.dt * k as f64;
             for (&a, open) in self.hand.actuators.iter().zip(open) {
@@ -367,6 +419,19 @@ impl Trial<'_> {
                     .pad_touches(data, self.target_body)
                     .iter()
                     .any(Option::is_some);
+            if k % check_every == 0 {
+                let still = self.hand.squeezing_at_full_force(data)
+                    && self.hand.world_speed(data.qvel()) < self.config.close_rest_speed;
+                calm = if still { calm + 1 } else { 0 };
+                if calm == 2 {
+                    // Commanded shut: the same full force, and the same
+                    // squeeze as the close run to its end would leave.
+                    for &a in &self.hand.actuators {
+                        data.ctrl_mut()[a] = 0.0;
+                    }
+                    break;
+                }
+            }
         }
         Ok(touched_target)
     }
