@@ -6,6 +6,7 @@
 //! by pixel in raster order: the same seed gives the same frame, bit for bit.
 
 use super::Frame;
+use nalgebra::Vector3;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -102,31 +103,92 @@ pub mod kinect {
     pub const GRAZING_END: f64 = 85.0 * std::f64::consts::PI / 180.0;
 }
 
-/// Standard normal draws by Box-Muller from the ChaCha stream.
+/// Standard normal draws from the ChaCha stream, by the ziggurat method
+/// (Marsaglia and Tsang 2000, 128 layers, with Doornik's 2005 use of one
+/// uniform for the layer and the abscissa): exact in distribution, and a
+/// transcendental function for about one draw in 80 instead of three per
+/// pair (Box-Muller's logarithm, root and sine-cosine), which made the noise
+/// three quarters of a frame's render.
 struct Normal {
     rng: ChaCha8Rng,
-    spare: Option<f64>,
+}
+
+/// The ziggurat's layers: the base layer (the tail beyond `ZIGGURAT_R` and
+/// the rectangle below it) and 127 rectangles, each of area `ZIGGURAT_V`
+/// under the unnormalised density exp(-x^2 / 2).
+const ZIGGURAT_LAYERS: usize = 128;
+const ZIGGURAT_R: f64 = 3.442_619_855_899;
+const ZIGGURAT_V: f64 = 9.912_563_035_262_17e-3;
+
+/// The layers' right edges x (x[0] the base layer's equivalent width,
+/// x[1] = R, decreasing to x[128] = 0) and the density there.
+struct Ziggurat {
+    x: [f64; ZIGGURAT_LAYERS + 1],
+    density: [f64; ZIGGURAT_LAYERS + 1],
+}
+
+fn density(x: f64) -> f64 {
+    (-0.5 * x * x).exp()
+}
+
+fn ziggurat() -> &'static Ziggurat {
+    static TABLES: std::sync::OnceLock<Ziggurat> = std::sync::OnceLock::new();
+    TABLES.get_or_init(|| {
+        let mut x = [0.0; ZIGGURAT_LAYERS + 1];
+        x[0] = ZIGGURAT_V / density(ZIGGURAT_R);
+        x[1] = ZIGGURAT_R;
+        // Each layer's top edge from its area; the last meets the peak at 0.
+        for i in 2..ZIGGURAT_LAYERS {
+            x[i] = (-2.0 * (ZIGGURAT_V / x[i - 1] + density(x[i - 1])).ln()).sqrt();
+        }
+        Ziggurat {
+            x,
+            density: x.map(density),
+        }
+    })
 }
 
 impl Normal {
     fn new(seed: u64) -> Normal {
         Normal {
             rng: ChaCha8Rng::seed_from_u64(seed),
-            spare: None,
         }
     }
     fn uniform(&mut self) -> f64 {
         crate::geometry::uniform(&mut self.rng)
     }
     fn sample(&mut self) -> f64 {
-        if let Some(s) = self.spare.take() {
-            return s;
+        use rand_chacha::rand_core::Rng;
+        let z = ziggurat();
+        loop {
+            let bits = self.rng.next_u64();
+            // The low 7 bits pick the layer, the top 53 the abscissa in (-1, 1).
+            let layer = (bits as usize) & (ZIGGURAT_LAYERS - 1);
+            let u = 2.0 * ((bits >> 11) as f64 / (1u64 << 53) as f64) - 1.0;
+            let x = u * z.x[layer];
+            if x.abs() < z.x[layer + 1] {
+                return x;
+            }
+            if layer == 0 {
+                return self.tail(u < 0.0);
+            }
+            // The wedge between the rectangle and the curve.
+            let y = z.density[layer] + self.uniform() * (z.density[layer + 1] - z.density[layer]);
+            if y < density(x) {
+                return x;
+            }
         }
-        let (u1, u2) = (self.uniform().max(f64::MIN_POSITIVE), self.uniform());
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (2.0 * std::f64::consts::PI * u2).sin_cos();
-        self.spare = Some(r * s);
-        r * c
+    }
+    /// A draw from the tail beyond `ZIGGURAT_R` (Marsaglia 1964).
+    fn tail(&mut self, negative: bool) -> f64 {
+        loop {
+            let x = self.uniform().max(f64::MIN_POSITIVE).ln() / ZIGGURAT_R;
+            let y = self.uniform().max(f64::MIN_POSITIVE).ln();
+            if -2.0 * y >= x * x {
+                let t = ZIGGURAT_R - x;
+                return if negative { -t } else { t };
+            }
+        }
     }
 }
 
@@ -135,27 +197,28 @@ impl Normal {
 fn incidence_angles(frame: &Frame) -> Vec<f64> {
     let (w, h) = (frame.width() as usize, frame.height() as usize);
     let k = &frame.intrinsics;
-    let point = |u: usize, v: usize| {
-        let z = frame.depth[v * w + u] as f64;
-        z.is_finite()
-            .then(|| k.back_project(u as f64, v as f64, z).coords)
-    };
+    // Each pixel back-projected once (NaN where no reading), not once per neighbour.
+    let points: Vec<Vector3<f64>> = (0..w * h)
+        .map(|i| {
+            let z = frame.depth[i] as f64;
+            if z.is_finite() {
+                k.back_project((i % w) as f64, (i / w) as f64, z).coords
+            } else {
+                Vector3::repeat(f64::NAN)
+            }
+        })
+        .collect();
     let mut out = vec![f64::NAN; w * h];
     for v in 1..h.saturating_sub(1) {
         for u in 1..w.saturating_sub(1) {
-            let (Some(c), Some(l), Some(r), Some(t), Some(b)) = (
-                point(u, v),
-                point(u - 1, v),
-                point(u + 1, v),
-                point(u, v - 1),
-                point(u, v + 1),
-            ) else {
-                continue;
-            };
-            let Some(n) = (r - l).cross(&(b - t)).try_normalize(1e-12) else {
-                continue;
-            };
-            out[v * w + u] = n.dot(&c.normalize()).abs().min(1.0).acos();
+            let i = v * w + u;
+            let c = points[i];
+            let n = (points[i + 1] - points[i - 1]).cross(&(points[i + w] - points[i - w]));
+            // cos = |n . c| / (|n| |c|), NaN through any missing neighbour.
+            let norms = (n.norm_squared() * c.norm_squared()).sqrt();
+            if norms > 1e-24 {
+                out[i] = (n.dot(&c).abs() / norms).min(1.0).acos();
+            }
         }
     }
     out
@@ -265,4 +328,43 @@ pub fn apply(frame: &Frame, model: &NoiseModel, seed: u64) -> Frame {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use statrs::distribution::{ContinuousCDF, Normal as Gauss};
+
+    /// The ziggurat's draws are standard normal: a million of them match
+    /// the normal CDF to within 0.002 everywhere from -4 to 4 (the
+    /// Kolmogorov distance of a million true draws is under 0.0016 with
+    /// probability 0.99), with the tail beyond the base layer drawn as often
+    /// as it should be.
+    #[test]
+    fn ziggurat_draws_follow_the_standard_normal() {
+        let mut normal = Normal::new(11);
+        let n = 1_000_000;
+        let mut draws: Vec<f64> = (0..n).map(|_| normal.sample()).collect();
+        draws.sort_by(f64::total_cmp);
+        let gauss = Gauss::standard();
+        let worst = draws
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.abs() < 4.0)
+            .map(|(k, &x)| (gauss.cdf(x) - (k as f64 + 0.5) / n as f64).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.002, "CDF off by {worst:.4}");
+        let tail = draws.iter().filter(|x| x.abs() > ZIGGURAT_R).count() as f64 / n as f64;
+        let expected = 2.0 * (1.0 - gauss.cdf(ZIGGURAT_R));
+        assert!(
+            (tail - expected).abs() < 0.25 * expected,
+            "tail beyond R: {tail:.6}, expected {expected:.6}"
+        );
+        let mean = draws.iter().sum::<f64>() / n as f64;
+        let var = draws.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!(
+            mean.abs() < 0.005 && (var - 1.0).abs() < 0.01,
+            "mean {mean}, variance {var}"
+        );
+    }
 }
