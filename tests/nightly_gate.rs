@@ -195,19 +195,30 @@ fn the_clutter_removal_section_gates_gsr_and_dr() {
         );
     }
 
-    // A baseline that cleared every object of 1000 placed: today's DR is a
-    // significant drop.
+    // Against a baseline that cleared every object of 1000 placed, a run
+    // that cleared half of its objects is a significant DR drop. (The
+    // smoke rounds now clear every object they place, so the run is today's
+    // with its DR halved; rounds of their own the baseline has not: the
+    // unpaired test decides.)
     let mut s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&clear_base).unwrap()).unwrap();
-    assert!(s["dr"]["rate"].as_f64().unwrap() < 0.9, "{}", s["dr"]);
     s["dr"] = serde_json::to_value(edgegrasp::eval::metrics::wilson(1000, 1000)).unwrap();
-    // Rounds of their own it has not: the unpaired test decides.
     s.as_object_mut().unwrap().remove("per_round");
     let high = dir.path().join("high.json");
     std::fs::write(&high, serde_json::to_vec(&s).unwrap()).unwrap();
-    let (code, out, err) = nightly_with_clear(dir.path(), "drop", false, &high);
-    assert_eq!(code, 1, "{out}{err}");
-    assert!(err.contains("clear.dr"), "{err}");
+    let baseline = edgegrasp::eval::nightly::read_clear_baseline(&high).unwrap();
+    let mut now =
+        edgegrasp::eval::nightly::read_clear_baseline(&dir.path().join("same/clear/summary.json"))
+            .unwrap();
+    let placed = now.dr.n;
+    now.dr = edgegrasp::eval::metrics::wilson(placed / 2, placed);
+    let rows = edgegrasp::eval::nightly::compare_clear(&baseline, &now, &high).unwrap();
+    let dr = rows.iter().find(|r| r.metric == "clear.dr").unwrap();
+    assert!(dr.regressed, "{dr:?}");
+    // Today's run as it is does not regress against its own baseline.
+    let today = edgegrasp::eval::nightly::read_clear_baseline(&clear_base).unwrap();
+    let rows = edgegrasp::eval::nightly::compare_clear(&today, &today, &clear_base).unwrap();
+    assert!(rows.iter().all(|r| !r.regressed), "{rows:?}");
 
     // A clutter-removal baseline of other rounds is refused before anything runs.
     s["suite_sha256"] = "0".repeat(64).into();
