@@ -52,7 +52,10 @@
 //!
 //! Same world, grasp and settings: same outcome (one thread, fixed order).
 
-use super::trial::{BodyPose, Grasp, Outcome, Recorder, Trajectory, TrialConfig, TrialResult};
+use super::trial::{
+    ANGULAR_LEVER, BodyPose, Grasp, Outcome, Recorder, RestWatch, Trajectory, TrialConfig,
+    TrialResult,
+};
 use crate::error::{Error, Result};
 use crate::geometry::collision::{Primitive, to_pose};
 use crate::gripper::GripperModel;
@@ -439,6 +442,39 @@ impl RapierWorld {
         })
     }
 
+    /// Whether each finger presses on something (its pad touching, so that
+    /// [`RapierWorld::drive_fingers`] pushes with the full force) or is
+    /// shut, and every body is slower than `rest_speed` (angular speeds
+    /// times `ANGULAR_LEVER`), as MuJoCo's close decides it.
+    fn squeezing_at_rest(&self, rest_speed: f64) -> bool {
+        let Some(base) = self.world.bodies.get(self.base) else {
+            return false;
+        };
+        let (origin, x) = (base.translation(), *base.rotation() * Vector::X);
+        let pressing =
+            self.fingers
+                .iter()
+                .zip(self.pads)
+                .zip([1.0, -1.0])
+                .all(|((&finger, pad), sign)| {
+                    let shut = self
+                        .world
+                        .bodies
+                        .get(finger)
+                        .is_some_and(|b| (b.translation() - origin).dot(x) * sign < TOUCH);
+                    shut || self.world.contact_pairs_with(pad).any(Self::in_contact)
+                });
+        let speed = self
+            .bodies
+            .iter()
+            .map(|b| b.1)
+            .chain(self.fingers)
+            .filter_map(|h| self.world.bodies.get(h))
+            .map(|b| b.linvel().length().max(b.angvel().length() * ANGULAR_LEVER))
+            .fold(0.0, f64::max);
+        pressing && speed < rest_speed
+    }
+
     /// Sets the base's pose for the next step (kinematic).
     fn move_base(&mut self, pose: &Isometry3<f64>) {
         if let Some(b) = self.world.bodies.get_mut(self.base) {
@@ -683,13 +719,18 @@ pub fn run_trial_recorded(
         // Close with the force limit.
         w.close();
         let mut touched = false;
-        let close_steps = (config.close_s / DT).round() as usize;
-        for _ in 0..close_steps {
+        // Until `close_s`, or until the squeeze is at rest, as MuJoCo's close.
+        let (mut rest, mut close_steps) = (RestWatch::new(DT), 0);
+        for k in 1..=(config.close_s / DT).round() as usize {
             hold(&mut w, 0.0);
             if !w.step() {
                 return Err(Outcome::Unstable);
             }
+            close_steps = k;
             touched |= w.pad_touches(target_body).iter().any(Option::is_some);
+            if rest.at_rest(k, || w.squeezing_at_rest(config.close_rest_speed)) {
+                break;
+            }
         }
         // Lift, then hold.
         let lift_steps = (config.lift / config.speed / DT).round() as usize;

@@ -59,7 +59,7 @@ impl Outcome {
 }
 
 /// Two checks this far apart (s) find the grasp at rest, to end the close early.
-pub const CLOSE_REST_CHECK_S: f64 = 0.02;
+pub const REST_CHECK_S: f64 = 0.02;
 /// Angular speeds count as the speed of a point this far from the axis (m).
 pub const ANGULAR_LEVER: f64 = 0.05;
 
@@ -79,8 +79,8 @@ pub struct TrialConfig {
     /// closing (m/s), as a real gripper's grasp speed limits it (a Franka
     /// hand's or a Robotiq 2F-85's, 0.02-0.15 m/s). (default: 0.1)
     pub closing_speed: f64,
-    /// The close ends before `close_s` once both fingers press with their
-    /// full force and the world's fastest speed (of a body, or of a point
+    /// The close (in either engine) ends before `close_s` once both fingers
+    /// press with their full force and the world's fastest speed (of a body, or of a point
     /// `ANGULAR_LEVER` from its axis) has stayed below this at two checks
     /// 20 ms apart (m/s): what would follow is at rest. 0 runs every close
     /// to `close_s`. (default: 0.001, settling's rest speed)
@@ -306,6 +306,30 @@ struct Trial<'c> {
     recorder: Option<std::cell::RefCell<Recorder>>,
 }
 
+/// Whether a phase's world has come to rest: still at two checks in a row,
+/// `REST_CHECK_S` apart (both engines' closes end on it).
+pub(crate) struct RestWatch {
+    every: usize,
+    calm: usize,
+}
+
+impl RestWatch {
+    pub(crate) fn new(dt: f64) -> RestWatch {
+        RestWatch {
+            every: (REST_CHECK_S / dt).round().max(1.0) as usize,
+            calm: 0,
+        }
+    }
+
+    /// After step `k` of the phase: checks `still` when a check is due.
+    pub(crate) fn at_rest(&mut self, k: usize, still: impl FnOnce() -> bool) -> bool {
+        if k.is_multiple_of(self.every) {
+            self.calm = if still() { self.calm + 1 } else { 0 };
+        }
+        self.calm >= 2
+    }
+}
+
 /// A phase either hands over to the next or ends the trial with an outcome.
 type Phase<T> = std::result::Result<T, Outcome>;
 
@@ -405,8 +429,7 @@ impl Trial<'_> {
     fn close(&self, data: &mut Data<'_>) -> Phase<bool> {
         let open = self.hand.actuators.map(|a| data.ctrl_mut()[a]);
         let mut touched_target = false;
-        let check_every = (CLOSE_REST_CHECK_S / self.dt).round().max(1.0) as usize;
-        let mut calm = 0;
+        let mut rest = RestWatch::new(self.dt);
         for k in 1..=(self.config.close_s / self.dt).round() as usize {
             let travel = self.config.closing_speed * self.dt * k as f64;
             for (&a, open) in self.hand.actuators.iter().zip(open) {
@@ -419,18 +442,16 @@ impl Trial<'_> {
                     .pad_touches(data, self.target_body)
                     .iter()
                     .any(Option::is_some);
-            if k % check_every == 0 {
-                let still = self.hand.squeezing_at_full_force(data)
-                    && self.hand.world_speed(data.qvel()) < self.config.close_rest_speed;
-                calm = if still { calm + 1 } else { 0 };
-                if calm == 2 {
-                    // Commanded shut: the same full force, and the same
-                    // squeeze as the close run to its end would leave.
-                    for &a in &self.hand.actuators {
-                        data.ctrl_mut()[a] = 0.0;
-                    }
-                    break;
+            if rest.at_rest(k, || {
+                self.hand.squeezing_at_full_force(data)
+                    && self.hand.world_speed(data.qvel()) < self.config.close_rest_speed
+            }) {
+                // Commanded shut: the same full force, and the same
+                // squeeze as the close run to its end would leave.
+                for &a in &self.hand.actuators {
+                    data.ctrl_mut()[a] = 0.0;
                 }
+                break;
             }
         }
         Ok(touched_target)
