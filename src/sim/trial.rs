@@ -58,7 +58,7 @@ impl Outcome {
     }
 }
 
-/// Two checks this far apart (s) find the grasp at rest, to end the close early.
+/// Two checks this far apart (s) find the grasp at rest, to end a close early.
 pub const REST_CHECK_S: f64 = 0.02;
 /// Angular speeds count as the speed of a point this far from the axis (m).
 pub const ANGULAR_LEVER: f64 = 0.05;
@@ -79,11 +79,12 @@ pub struct TrialConfig {
     /// closing (m/s), as a real gripper's grasp speed limits it (a Franka
     /// hand's or a Robotiq 2F-85's, 0.02-0.15 m/s). (default: 0.1)
     pub closing_speed: f64,
-    /// The close (in either engine) ends before `close_s` once both fingers
-    /// press with their full force and the world's fastest speed (of a body, or of a point
-    /// `ANGULAR_LEVER` from its axis) has stayed below this at two checks
-    /// 20 ms apart (m/s): what would follow is at rest. 0 runs every close
-    /// to `close_s`. (default: 0.001, settling's rest speed)
+    /// The close (in either engine) ends before `close_s` once both
+    /// fingers press with their full force and the world's fastest speed
+    /// (of a body, or of a point `ANGULAR_LEVER` from its axis) has stayed
+    /// below this at two checks 20 ms apart (m/s): what would follow is at
+    /// rest. 0 runs every close to `close_s`. (default: 0.001, settling's
+    /// rest speed)
     pub close_rest_speed: f64,
     /// Lift height. (default: 0.10)
     pub lift: f64,
@@ -336,7 +337,6 @@ type Phase<T> = std::result::Result<T, Outcome>;
 impl Trial<'_> {
     fn step(&self, data: &mut Data<'_>) -> Phase<()> {
         data.step().map_err(|_| Outcome::Unstable)?;
-
         if let Some(r) = &self.recorder {
             let model = data.model();
             let named = [
