@@ -94,6 +94,35 @@ fn rapiers_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
     );
 }
 
+/// Nightly scene 109's cup, standing, gripped across its rim from above
+/// (hypothesis 6): gravity turns it about the closing axis, which the pads'
+/// torsional friction holds. With that friction acting through the fingers'
+/// prismatic joints rather than on the palm, rapier let the cup swing out
+/// and drop (it rose 1.6 cm); now it comes up the full 10 cm in both
+/// engines (the pads' last normals judge rapier's a slip, so the rise is
+/// what this checks).
+#[test]
+fn a_cup_gripped_across_its_rim_comes_up_in_both_engines() {
+    let scene = lone(
+        "cup_with_handle",
+        [0.022976, 0.115283, 0.047496],
+        [-0.428793, 0.0, 0.0, 0.903403],
+    );
+    let g = Grasp {
+        tip: [0.017333, 0.142911, 0.050610],
+        approach: [-0.003080, -0.009509, -0.999950],
+        closing: [0.970907, 0.239399, -0.005267],
+        opening: 0.078255,
+    };
+    let (m, r) = both(&scene, &g);
+    assert_eq!(m.outcome, Outcome::Success, "{m:?}");
+    assert!(
+        r.target_rise > 0.09,
+        "rapier lifted the cup {:.4} m",
+        r.target_rise
+    );
+}
+
 #[test]
 fn a_heavy_slippery_box_slips_in_both_engines() {
     let mut scene = box_scene(5.0);

@@ -344,7 +344,13 @@ impl RapierWorld {
                 self.world.impulse_joints.remove(j, false);
             }
         }
+        // A finger turns only with the palm (its prismatic joint locks its
+        // rotation), so its pads' friction acts against the palm's kinematic
+        // body itself rather than through that joint's iterative solve.
+        let base = self.base;
+        let rigid = |b: RigidBodyHandle| if self.fingers.contains(&b) { base } else { b };
         for (key, b1, b2, normal, force) in touching {
+            let (b1, b2) = (rigid(b1), rigid(b2));
             let Some(body1) = self.world.bodies.get(b1) else {
                 continue;
             };
