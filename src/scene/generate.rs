@@ -255,7 +255,8 @@ fn step_until_at_rest(data: &mut Data, objects: usize, rest_speed: f64) -> Resul
             .map(|k| {
                 let v = &data.qvel()[6 * k..6 * k + 6];
                 let lin = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                let ang = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt() * 0.05;
+                let ang = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt()
+                    * crate::sim::trial::ANGULAR_LEVER;
                 lin.max(ang)
             })
             .fold(0.0, f64::max);

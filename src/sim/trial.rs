@@ -241,12 +241,11 @@ impl Hand {
     /// Whether each finger's commanded position is shut, or far enough
     /// inside the finger for its actuator to press with its full force
     /// (`FULL_FORCE_LAG`), so that moving it further in changes nothing.
-    fn squeezing_at_full_force(&self, data: &mut Data<'_>) -> bool {
-        let at: Vec<f64> = self.slides.iter().map(|&q| data.qpos()[q]).collect();
+    fn squeezing_at_full_force(&self, data: &Data<'_>) -> bool {
         self.actuators
             .iter()
-            .zip(at)
-            .all(|(&a, at)| data.ctrl_mut()[a] <= (at - FULL_FORCE_LAG).max(0.0))
+            .zip(self.slides)
+            .all(|(&a, q)| data.ctrl()[a] <= (data.qpos()[q] - FULL_FORCE_LAG).max(0.0))
     }
 
     fn touching(&self, data: &Data<'_>) -> bool {
@@ -427,7 +426,7 @@ impl Trial<'_> {
     /// metres a second and drove a small object centimetres into the table);
     /// returns whether a pad touched the target.
     fn close(&self, data: &mut Data<'_>) -> Phase<bool> {
-        let open = self.hand.actuators.map(|a| data.ctrl_mut()[a]);
+        let open = self.hand.actuators.map(|a| data.ctrl()[a]);
         let mut touched_target = false;
         let mut rest = RestWatch::new(self.dt);
         for k in 1..=(self.config.close_s / self.dt).round() as usize {

@@ -155,6 +155,9 @@ impl<'m> Data<'m> {
         self.slice_mut(ptr, n)
     }
     /// Actuator controls (nu).
+    pub fn ctrl(&self) -> &[f64] {
+        self.slice(self.raw().ctrl, self.model.nu())
+    }
     pub fn ctrl_mut(&mut self) -> &mut [f64] {
         let (ptr, n) = (self.raw().ctrl, self.model.nu());
         self.slice_mut(ptr, n)
