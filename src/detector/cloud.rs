@@ -3,11 +3,10 @@
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
 use super::config::DetectorConfig;
-use crate::geometry::eigen::{
-    symmetric3_eigenvalues, symmetric3_eigenvector, symmetric3_smallest_eigenvalue,
-};
+use crate::geometry::eigen::{Symmetric3, Symmetric3x4};
 use crate::sensor::{Frame, Intrinsics};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
+use wide::f32x4;
 
 /// The organized point cloud of a frame and its differential geometry.
 #[derive(Clone, Debug)]
@@ -41,84 +40,150 @@ pub fn same_surface(z1: f32, z2: f32, ratio: f32) -> bool {
     (z1 - z2).abs() <= ratio * z1.min(z2)
 }
 
-/// Summed-area table of the 10 moments of the valid points (count, x, y, z, and the 6 products).
-struct Moments {
-    stride: usize,
-    sums: Vec<[f64; 10]>,
+/// Rows of the summed-area table of the 10 moments of the valid points
+/// (count, x, y, z, and the 6 products), computed down the image and kept
+/// for the last `kept` rows only: the band that windows around the current
+/// row reach (a ring of a few hundred kilobytes, not the whole table).
+struct MomentRows<'a> {
+    points: &'a [Vector3<f32>],
+    width: usize,
+    kept: usize,
+    /// Table rows [computed - kept, computed), row s at (s % kept) * stride.
+    ring: Vec<[f64; 10]>,
+    /// How many table rows exist so far (table row s sums image rows < s).
+    computed: usize,
 }
 
-impl Moments {
-    fn new(points: &[Vector3<f32>], width: usize, height: usize) -> Moments {
+impl<'a> MomentRows<'a> {
+    fn new(points: &'a [Vector3<f32>], width: usize, kept: usize) -> MomentRows<'a> {
         let stride = width + 1;
-        let mut sums = vec![[0.0f64; 10]; stride * (height + 1)];
-        for v in 0..height {
-            let mut row = [0.0f64; 10];
-            for u in 0..width {
-                let p = points[v * width + u];
+        MomentRows {
+            points,
+            width,
+            kept,
+            ring: vec![[0.0; 10]; stride * kept],
+            computed: 1,
+        }
+    }
+
+    /// Computes table rows up to `row` inclusive.
+    fn advance_to(&mut self, row: usize) {
+        let (w, stride) = (self.width, self.width + 1);
+        while self.computed <= row {
+            let s = self.computed;
+            let (above, at) = ((s - 1) % self.kept * stride, s % self.kept * stride);
+            let mut sum = [0.0f64; 10];
+            self.ring[at] = [0.0; 10];
+            for u in 0..w {
+                let p = self.points[(s - 1) * w + u];
                 if p.z.is_finite() {
                     let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
                     let m = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
                     for k in 0..10 {
-                        row[k] += m[k];
+                        sum[k] += m[k];
                     }
                 }
-                let above = sums[v * stride + u + 1];
-                let cell = &mut sums[(v + 1) * stride + u + 1];
+                let prev = self.ring[above + u + 1];
+                let cell = &mut self.ring[at + u + 1];
                 for k in 0..10 {
-                    cell[k] = above[k] + row[k];
+                    cell[k] = prev[k] + sum[k];
                 }
             }
+            self.computed += 1;
         }
-        Moments { stride, sums }
     }
 
-    /// Moments over pixels [u0, u1) x [v0, v1).
+    /// Moments over pixels [u0, u1) x [v0, v1); table rows v0 and v1 must be kept.
     fn window(&self, u0: usize, v0: usize, u1: usize, v1: usize) -> [f64; 10] {
-        let s = self.stride;
+        debug_assert!(v1 < self.computed && v0 + self.kept >= self.computed);
+        let stride = self.width + 1;
+        let (top, bottom) = (v0 % self.kept * stride, v1 % self.kept * stride);
         let (a, b, c, d) = (
-            &self.sums[v0 * s + u0],
-            &self.sums[v0 * s + u1],
-            &self.sums[v1 * s + u0],
-            &self.sums[v1 * s + u1],
+            &self.ring[top + u0],
+            &self.ring[top + u1],
+            &self.ring[bottom + u0],
+            &self.ring[bottom + u1],
         );
         std::array::from_fn(|k| d[k] - b[k] - c[k] + a[k])
     }
 }
 
 /// Scatter matrix of the points the moments sum (m[0] > 0).
-fn covariance(m: &[f64; 10]) -> Matrix3<f64> {
-    let n = m[0];
-    let mean = Vector3::new(m[1], m[2], m[3]) / n;
-    Matrix3::new(
-        m[4] / n - mean.x * mean.x,
-        m[5] / n - mean.x * mean.y,
-        m[6] / n - mean.x * mean.z,
-        m[5] / n - mean.x * mean.y,
-        m[7] / n - mean.y * mean.y,
-        m[8] / n - mean.y * mean.z,
-        m[6] / n - mean.x * mean.z,
-        m[8] / n - mean.y * mean.z,
-        m[9] / n - mean.z * mean.z,
-    )
+fn covariance(m: &[f64; 10]) -> Symmetric3 {
+    let inv = 1.0 / m[0];
+    let (x, y, z) = (m[1] * inv, m[2] * inv, m[3] * inv);
+    Symmetric3 {
+        xx: m[4] * inv - x * x,
+        xy: m[5] * inv - x * y,
+        xz: m[6] * inv - x * z,
+        yy: m[7] * inv - y * y,
+        yz: m[8] * inv - y * z,
+        zz: m[9] * inv - z * z,
+    }
 }
 
-/// Normal (facing the camera at the origin) and curvature from the moments of a neighbourhood.
-fn normal_from_moments(m: &[f64; 10], at: Vector3<f32>) -> Option<(Vector3<f32>, f32)> {
-    let n = m[0];
-    if n < 6.0 {
+/// The scatter of a neighbourhood that can have a normal: at least six
+/// points with a positive, finite spread.
+fn scatter_of(m: &[f64; 10]) -> Option<Symmetric3> {
+    if m[0] < 6.0 {
         return None;
     }
     let cov = covariance(m);
     let trace = cov.trace();
-    if trace <= 0.0 || !trace.is_finite() {
-        return None;
+    (trace > 0.0 && trace.is_finite()).then_some(cov)
+}
+
+/// Up to four pixels of a row waiting for their normals, solved together.
+#[derive(Default)]
+struct Batch {
+    len: usize,
+    pixel: [usize; 4],
+    point: [Vector3<f32>; 4],
+    scatter: [Option<Symmetric3>; 4],
+}
+
+impl Batch {
+    fn push(
+        &mut self,
+        u: usize,
+        at: Vector3<f32>,
+        scatter: Symmetric3,
+        normals: &mut [Vector3<f32>],
+        curvature: &mut [f32],
+    ) {
+        (self.pixel[self.len], self.point[self.len]) = (u, at);
+        self.scatter[self.len] = Some(scatter);
+        self.len += 1;
+        if self.len == 4 {
+            self.flush(normals, curvature);
+        }
     }
-    let smallest = symmetric3_smallest_eigenvalue(&cov);
-    let mut normal = symmetric3_eigenvector(&cov, smallest)?;
-    if normal.dot(&at.cast::<f64>()) > 0.0 {
-        normal = -normal;
+
+    /// Each pixel's normal (facing the camera at the origin) and curvature:
+    /// the smallest eigenvector and eigenvalue of its scatter scaled to trace 1.
+    fn flush(&mut self, normals: &mut [Vector3<f32>], curvature: &mut [f32]) {
+        if self.len == 0 {
+            return;
+        }
+        // Empty lanes solve a copy of the first.
+        let first = self.scatter[0].expect("a batch starts with a pixel");
+        let lanes =
+            std::array::from_fn(|l| self.scatter[l].filter(|_| l < self.len).unwrap_or(first));
+        let (smallest, vector) = Symmetric3x4::of_unit_trace(lanes).smallest_eigenpair();
+        let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
+        for l in 0..self.len {
+            let mut n = Vector3::new(vector[0][l], vector[1][l], vector[2][l]);
+            let u = self.pixel[l];
+            if n.x.is_finite() {
+                if n.dot(&self.point[l]) > 0.0 {
+                    n = -n;
+                }
+                normals[u] = n;
+                curvature[u] = smallest[l].max(0.0);
+            }
+        }
+        self.len = 0;
     }
-    Some((normal.cast::<f32>(), (smallest.max(0.0) / trace) as f32))
 }
 
 /// Standard error (rad) of the normal a plane fit to these moments gives:
@@ -129,16 +194,19 @@ fn normal_error(m: &[f64; 10]) -> f64 {
     if n < 6.0 {
         return f64::INFINITY;
     }
-    let [_, mid, min] = symmetric3_eigenvalues(&covariance(m));
+    let cov = covariance(m);
+    let min = cov.smallest_eigenvalue();
+    let mid = cov.middle_eigenvalue(min);
     if mid <= 0.0 {
         return f64::INFINITY;
     }
     (min.max(0.0) / (n * mid)).sqrt()
 }
 
-/// Builds the cloud and its normals. Windows wholly on one surface use the
-/// summed-area table (O(1) a pixel); windows across a discontinuity or a hole
-/// fall back to an explicit sum over the neighbours on the centre's surface.
+/// Builds the cloud and its normals. Windows wholly on one surface (no
+/// break between consecutive readings inside) use the summed-area table
+/// (O(1) a pixel); windows across a discontinuity fall back to an explicit
+/// sum over the neighbours on the centre's surface.
 pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
     build_cloud_on(frame, config, false)
 }
@@ -166,57 +234,76 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
         })
         .collect();
     let ratio = config.discontinuity_ratio;
-    // The depth range around each pixel (holes ignored) tells whether its
-    // whole neighbourhood lies on its surface.
-    let r_max = config.normal_max_radius_px.max(2);
-    let depths: Vec<f32> = points.iter().map(|p| p.z).collect();
-    let near = window_extreme(&depths, w, h, r_max, f32::min, f32::INFINITY);
-    let far = window_extreme(&depths, w, h, r_max, f32::max, f32::NEG_INFINITY);
-    let moments = Moments::new(&points, w, h);
+    let breaks = Breaks::new(&points, w, h, ratio);
+    let columns = Columns::new(&points);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
-    let radius_at =
-        |z: f32| ((config.normal_radius * k.fx / z as f64).round() as usize).clamp(r_min, r_max);
+    let radius_at = |z: f32| // (+ 0.5 and truncation: round() is a libm call, and the value is positive)
+        ((config.normal_radius * k.fx / z as f64 + 0.5) as usize).clamp(r_min, r_max);
     let max_edge_error = (config.edge_normal_error_deg as f64).to_radians();
-    let row = |v: usize| -> Vec<(Vector3<f32>, f32)> {
-        (0..w)
-            .map(|u| {
-                let i = v * w + u;
-                let p = points[i];
-                if !p.z.is_finite() {
-                    return (Vector3::repeat(f32::NAN), f32::NAN);
-                }
-                let r = radius_at(p.z);
-                let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
-                let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
-                let clean = same_surface(p.z, near[i], ratio) && same_surface(p.z, far[i], ratio);
-                let m = if clean {
-                    moments.window(u0, v0, u1, v1)
+    // One row: each pixel's moments, then the normals four pixels at a time.
+    let row = |v: usize,
+               moments: &mut MomentRows,
+               normals: &mut [Vector3<f32>],
+               curvature: &mut [f32]| {
+        moments.advance_to((v + r_max + 1).min(h));
+        let mut batch = Batch::default();
+        for u in 0..w {
+            let i = v * w + u;
+            let p = points[i];
+            if !p.z.is_finite() {
+                continue;
+            }
+            let r = radius_at(p.z);
+            let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
+            let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
+            let m = if breaks.none_in(u0, v0, u1, v1) {
+                moments.window(u0, v0, u1, v1)
+            } else {
+                // Near a discontinuity: explicit sums on this surface only, over a
+                // small window, or the full one where its normal is too uncertain.
+                let small = r.min(EDGE_RADIUS_PX);
+                let win = (
+                    u.saturating_sub(small),
+                    v.saturating_sub(small),
+                    (u + small + 1).min(w),
+                    (v + small + 1).min(h),
+                );
+                let m = columns.moments_on_surface(w, win, p, ratio);
+                if normal_error(&m) > max_edge_error {
+                    columns.moments_on_surface(w, (u0, v0, u1, v1), p, ratio)
                 } else {
-                    // Near a discontinuity: explicit sums on this surface only, over a
-                    // small window, or the full one where its normal is too uncertain.
-                    let small = r.min(EDGE_RADIUS_PX);
-                    let win = (
-                        u.saturating_sub(small),
-                        v.saturating_sub(small),
-                        (u + small + 1).min(w),
-                        (v + small + 1).min(h),
-                    );
-                    let m = explicit_moments(&points, w, win, p.z, ratio);
-                    if normal_error(&m) > max_edge_error {
-                        explicit_moments(&points, w, (u0, v0, u1, v1), p.z, ratio)
-                    } else {
-                        m
-                    }
-                };
-                normal_from_moments(&m, p).unwrap_or((Vector3::repeat(f32::NAN), f32::NAN))
-            })
-            .collect()
+                    m
+                }
+            };
+            if let Some(cov) = scatter_of(&m) {
+                batch.push(u, p, cov, normals, curvature);
+            }
+        }
+        batch.flush(normals, curvature);
     };
-    let (normals, curvature) = super::ordered_map(parallel, h, row)
-        .into_iter()
-        .flatten()
-        .unzip();
+    // Bands of rows, each walking its own table rows down from the top (the
+    // same sums in the same order, so any banding gives the same cloud).
+    let band = |first: usize, normals: &mut [Vector3<f32>], curvature: &mut [f32]| {
+        let mut moments = MomentRows::new(&points, w, 2 * r_max + 2);
+        let rows = normals.chunks_mut(w).zip(curvature.chunks_mut(w));
+        for (k, (n, c)) in rows.enumerate() {
+            row(first + k, &mut moments, n, c);
+        }
+    };
+    let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
+    let mut curvature = vec![f32::NAN; w * h];
+    if parallel {
+        use rayon::prelude::*;
+        let rows_per_band = h.div_ceil(4 * rayon::current_num_threads()).max(1);
+        normals
+            .par_chunks_mut(rows_per_band * w)
+            .zip(curvature.par_chunks_mut(rows_per_band * w))
+            .enumerate()
+            .for_each(|(b, (n, c))| band(b * rows_per_band, n, c));
+    } else {
+        band(0, &mut normals, &mut curvature);
+    }
     Cloud {
         width: w,
         height: h,
@@ -227,77 +314,127 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     }
 }
 
-fn explicit_moments(
-    points: &[Vector3<f32>],
-    w: usize,
-    win: (usize, usize, usize, usize),
-    z: f32,
-    ratio: f32,
-) -> [f64; 10] {
-    let (u0, v0, u1, v1) = win;
-    let mut m = [0.0f64; 10];
-    for vv in v0..v1 {
-        for q in &points[vv * w + u0..vv * w + u1] {
-            if q.z.is_finite() && same_surface(z, q.z, ratio) {
-                let (x, y, z) = (q.x as f64, q.y as f64, q.z as f64);
-                let add = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
-                for k in 0..10 {
-                    m[k] += add[k];
-                }
-            }
+/// The points as three coordinate arrays (NaN where there is no reading),
+/// padded by one lane group so that a window's last group may overrun its row.
+struct Columns {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+/// Lanes summed side by side in [`Columns::moments_on_surface`].
+const LANES: usize = 4;
+
+impl Columns {
+    fn new(points: &[Vector3<f32>]) -> Columns {
+        let pad = std::iter::repeat_n(f32::NAN, LANES);
+        let column = |c: usize| points.iter().map(|p| p[c]).chain(pad.clone()).collect();
+        Columns {
+            x: column(0),
+            y: column(1),
+            z: column(2),
         }
     }
-    m
+
+    /// Moments, relative to `at`, of the points of pixels [u0, u1) x [v0, v1)
+    /// on `at`'s surface. The sums are f32 over offsets of a few centimetres
+    /// (their rounding is far below a sensor's noise), in lanes the compiler
+    /// can vectorise; relative moments give the same scatter as absolute ones.
+    fn moments_on_surface(
+        &self,
+        w: usize,
+        win: (usize, usize, usize, usize),
+        at: Vector3<f32>,
+        ratio: f32,
+    ) -> [f64; 10] {
+        let (u0, v0, u1, v1) = win;
+        let (ax, ay, az) = (f32x4::splat(at.x), f32x4::splat(at.y), f32x4::splat(at.z));
+        let ratio = f32x4::splat(ratio);
+        let lane = f32x4::from([0.0, 1.0, 2.0, 3.0]);
+        let lanes = |c: &[f32], j: usize| -> f32x4 {
+            let group: [f32; LANES] = c[j..j + LANES].try_into().expect("a lane group");
+            f32x4::from(group)
+        };
+        let mut acc = [f32x4::ZERO; 10];
+        for vv in v0..v1 {
+            for start in (u0..u1).step_by(LANES) {
+                let j0 = vv * w + start;
+                let z = lanes(&self.z, j0);
+                let nearer = z.simd_lt(az).bitselect(z, az);
+                // False for NaN: a hole is on no surface.
+                let on = (z - az).abs().simd_le(ratio * nearer)
+                    & lane.simd_lt(f32x4::splat((u1 - start) as f32));
+                let x = (lanes(&self.x, j0) - ax) & on;
+                let y = (lanes(&self.y, j0) - ay) & on;
+                let dz = (z - az) & on;
+                acc[0] += f32x4::ONE & on;
+                acc[1] += x;
+                acc[2] += y;
+                acc[3] += dz;
+                acc[4] += x * x;
+                acc[5] += x * y;
+                acc[6] += x * dz;
+                acc[7] += y * y;
+                acc[8] += y * dz;
+                acc[9] += dz * dz;
+            }
+        }
+        std::array::from_fn(|k| acc[k].to_array().iter().map(|&a| a as f64).sum())
+    }
 }
 
 /// Pixel half-size of the small explicit neighbourhood tried first next to a depth discontinuity.
 const EDGE_RADIUS_PX: usize = 3;
 
-/// Min or max over the (2r+1)^2 window of every pixel, ignoring NaN
-/// (van Herk / Gil-Werman: three comparisons a pixel and pass, whatever r).
-fn window_extreme(
-    values: &[f32],
-    w: usize,
-    h: usize,
-    r: usize,
-    pick: impl Fn(f32, f32) -> f32 + Copy,
-    neutral: f32,
-) -> Vec<f32> {
-    let clean: Vec<f32> = values
-        .iter()
-        .map(|&v| if v.is_finite() { v } else { neutral })
-        .collect();
-    let pass =
-        |input: &[f32], len: usize, stride: usize, lines: usize, line_step: usize| -> Vec<f32> {
-            let k = 2 * r + 1;
-            let mut out = vec![neutral; input.len()];
-            let (mut fwd, mut bwd) = (vec![neutral; len], vec![neutral; len]);
-            for line in 0..lines {
-                let at = |i: usize| input[line * line_step + i * stride];
-                for i in 0..len {
-                    fwd[i] = if i % k == 0 {
-                        at(i)
-                    } else {
-                        pick(fwd[i - 1], at(i))
-                    };
+/// Summed-area table of the readings that break from the next reading along
+/// their row or column (holes skipped, so a step seen across a shadow breaks
+/// too): a window holds one surface when it holds no break.
+struct Breaks {
+    stride: usize,
+    sums: Vec<u32>,
+}
+
+impl Breaks {
+    fn new(points: &[Vector3<f32>], w: usize, h: usize, ratio: f32) -> Breaks {
+        let mut breaks = vec![false; w * h];
+        // The last reading seen in each column, as rows go by.
+        let mut above: Vec<Option<usize>> = vec![None; w];
+        for v in 0..h {
+            let mut left: Option<usize> = None;
+            for (u, last_above) in above.iter_mut().enumerate() {
+                let i = v * w + u;
+                let z = points[i].z;
+                if !z.is_finite() {
+                    continue;
                 }
-                for i in (0..len).rev() {
-                    bwd[i] = if i % k == k - 1 || i == len - 1 {
-                        at(i)
-                    } else {
-                        pick(bwd[i + 1], at(i))
-                    };
+                for j in [left, *last_above].into_iter().flatten() {
+                    if !same_surface(points[j].z, z, ratio) {
+                        breaks[i] = true;
+                        breaks[j] = true;
+                    }
                 }
-                for i in 0..len {
-                    let lo = i.saturating_sub(r);
-                    let hi = (i + r).min(len - 1);
-                    out[line * line_step + i * stride] = pick(bwd[lo], fwd[hi]);
-                }
+                left = Some(i);
+                *last_above = Some(i);
             }
-            out
-        };
-    let rows = pass(&clean, w, 1, h, w);
-    pass(&rows, h, w, w, 1)
+        }
+        let stride = w + 1;
+        let mut sums = vec![0u32; stride * (h + 1)];
+        for v in 0..h {
+            let mut row = 0u32;
+            for u in 0..w {
+                row += u32::from(breaks[v * w + u]);
+                sums[(v + 1) * stride + u + 1] = sums[v * stride + u + 1] + row;
+            }
+        }
+        Breaks { stride, sums }
+    }
+
+    /// Whether pixels [u0, u1) x [v0, v1) hold no break.
+    fn none_in(&self, u0: usize, v0: usize, u1: usize, v1: usize) -> bool {
+        let s = self.stride;
+        self.sums[v1 * s + u1] + self.sums[v0 * s + u0]
+            == self.sums[v0 * s + u1] + self.sums[v1 * s + u0]
+    }
 }
 
 #[cfg(test)]
@@ -340,6 +477,32 @@ mod tests {
                 assert!(n.dot(&truth) > 0.1f64.to_radians().cos(), "({u}, {v}): {n}");
             }
         }
+    }
+
+    #[test]
+    fn bands_of_rows_on_three_threads_give_the_cloud_of_one() {
+        // Steps and a tilted plane, so both the table and the explicit sums run.
+        let f = frame(|u, v| match (u / 40, v / 30) {
+            (1, 1) | (2, 2) => 0.45,
+            (3, _) => f32::NAN,
+            _ => 0.6 / (1.0 - 0.3 * (u as f32 - 80.0) / 150.0),
+        });
+        let config = DetectorConfig::default();
+        let one = build_cloud(&f, &config);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let three = pool.install(|| build_cloud_on(&f, &config, true));
+        let bits = |c: &Cloud| -> Vec<u32> {
+            c.normals
+                .iter()
+                .flat_map(|n| n.iter().map(|x| x.to_bits()))
+                .chain(c.curvature.iter().map(|x| x.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&one), bits(&three));
+        assert!(one.normals.iter().filter(|n| n.x.is_finite()).count() > 12000);
     }
 
     #[test]

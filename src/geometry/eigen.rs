@@ -2,70 +2,211 @@
 //! must cost a few hundred flops, not an iterative solver.
 
 use nalgebra::{Matrix3, Vector2, Vector3};
+use wide::f32x4;
 
-/// Eigenvalues of a symmetric 3x3 matrix, descending (Smith's trigonometric method).
-pub fn symmetric3_eigenvalues(a: &Matrix3<f64>) -> [f64; 3] {
-    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
-    if p1 == 0.0 {
-        let mut d = [a[(0, 0)], a[(1, 1)], a[(2, 2)]];
-        d.sort_by(|x, y| y.total_cmp(x));
-        return d;
-    }
-    let q = a.trace() / 3.0;
-    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
-    let p = (p2 / 6.0).sqrt();
-    let b = (a - Matrix3::identity() * q) / p;
-    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    let l1 = q + 2.0 * p * phi.cos();
-    let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
-    [l1, 3.0 * q - l1 - l3, l3]
+/// A symmetric 3x3 matrix by its six distinct entries (a scatter matrix).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Symmetric3 {
+    pub xx: f64,
+    pub xy: f64,
+    pub xz: f64,
+    pub yy: f64,
+    pub yz: f64,
+    pub zz: f64,
 }
 
-/// Smallest eigenvalue of a symmetric positive semi-definite 3x3 matrix, by
-/// Newton's method on its characteristic polynomial from 0: the polynomial
-/// is convex left of trace/3, so the iterates rise monotonically to the root.
-/// Few iterations suffice when it is well separated (a surface patch's normal).
-pub fn symmetric3_smallest_eigenvalue(a: &Matrix3<f64>) -> f64 {
-    let tr = a.trace();
-    let c2 = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)] + a[(0, 0)] * a[(2, 2)]
-        - a[(0, 2)] * a[(2, 0)]
-        + a[(1, 1)] * a[(2, 2)]
-        - a[(1, 2)] * a[(2, 1)];
-    let det = a.determinant();
-    // det(A - x I) = -x^3 + tr x^2 - c2 x + det; the first step from 0 lands
-    // on det / c2, and each further one squares the error.
-    let mut x = 0.0f64;
-    for _ in 0..3 {
-        let p = ((-x + tr) * x - c2) * x + det;
-        let dp = (-3.0 * x + 2.0 * tr) * x - c2;
-        if dp >= 0.0 {
-            break; // no root left of the inflection: a degenerate scatter
-        }
-        let next = x - p / dp;
-        if !(next.is_finite()) || next <= x {
-            break;
-        }
-        x = next;
+impl Symmetric3 {
+    pub fn trace(&self) -> f64 {
+        self.xx + self.yy + self.zz
     }
-    x
+
+    /// The sum of the three principal 2x2 minors (lambda_0 lambda_1 + lambda_0 lambda_2 + lambda_1 lambda_2).
+    fn minors(&self) -> f64 {
+        self.xx * self.yy - self.xy * self.xy + self.xx * self.zz - self.xz * self.xz
+            + self.yy * self.zz
+            - self.yz * self.yz
+    }
+
+    pub fn determinant(&self) -> f64 {
+        self.xx * (self.yy * self.zz - self.yz * self.yz)
+            - self.xy * (self.xy * self.zz - self.yz * self.xz)
+            + self.xz * (self.xy * self.yz - self.yy * self.xz)
+    }
+
+    /// Eigenvalues, descending (Smith's trigonometric method).
+    pub fn eigenvalues(&self) -> [f64; 3] {
+        let p1 = self.xy * self.xy + self.xz * self.xz + self.yz * self.yz;
+        if p1 == 0.0 {
+            let mut d = [self.xx, self.yy, self.zz];
+            d.sort_by(|x, y| y.total_cmp(x));
+            return d;
+        }
+        let q = self.trace() / 3.0;
+        let p2 = (self.xx - q).powi(2) + (self.yy - q).powi(2) + (self.zz - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let b = Symmetric3 {
+            xx: (self.xx - q) / p,
+            yy: (self.yy - q) / p,
+            zz: (self.zz - q) / p,
+            xy: self.xy / p,
+            xz: self.xz / p,
+            yz: self.yz / p,
+        };
+        let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+        let phi = r.acos() / 3.0;
+        let l1 = q + 2.0 * p * phi.cos();
+        let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+        [l1, 3.0 * q - l1 - l3, l3]
+    }
+
+    /// Smallest eigenvalue of a positive semi-definite matrix, by Newton's
+    /// method on its characteristic polynomial from 0: the polynomial is
+    /// convex left of trace/3, so the iterates rise monotonically to the
+    /// root. Few iterations suffice when it is well separated (a surface
+    /// patch's normal).
+    pub fn smallest_eigenvalue(&self) -> f64 {
+        let (tr, c2, det) = (self.trace(), self.minors(), self.determinant());
+        // det(A - x I) = -x^3 + tr x^2 - c2 x + det; the first step from 0 lands
+        // on det / c2, and each further one squares the error.
+        let mut x = 0.0f64;
+        for _ in 0..3 {
+            let p = ((-x + tr) * x - c2) * x + det;
+            let dp = (-3.0 * x + 2.0 * tr) * x - c2;
+            if dp >= 0.0 {
+                break; // no root left of the inflection: a degenerate scatter
+            }
+            let next = x - p / dp;
+            if !(next.is_finite()) || next <= x {
+                break;
+            }
+            x = next;
+        }
+        x
+    }
+
+    /// The middle eigenvalue, given the smallest: the larger two are the
+    /// roots of x^2 - s x + p with s = trace - smallest and
+    /// p = minors - smallest s (no trigonometry).
+    pub fn middle_eigenvalue(&self, smallest: f64) -> f64 {
+        let s = self.trace() - smallest;
+        let p = self.minors() - smallest * s;
+        let root = (s * s - 4.0 * p).max(0.0).sqrt();
+        // The smaller root in the form that does not cancel.
+        if s + root > 0.0 {
+            2.0 * p / (s + root)
+        } else {
+            0.0
+        }
+    }
+
+    /// Unit eigenvector for eigenvalue `lambda`: the largest cross product
+    /// of two rows of (A - lambda I). None when degenerate.
+    pub fn eigenvector(&self, lambda: f64) -> Option<Vector3<f64>> {
+        let r0 = Vector3::new(self.xx - lambda, self.xy, self.xz);
+        let r1 = Vector3::new(self.xy, self.yy - lambda, self.yz);
+        let r2 = Vector3::new(self.xz, self.yz, self.zz - lambda);
+        let (c01, c02, c12) = (r0.cross(&r1), r0.cross(&r2), r1.cross(&r2));
+        let (n01, n02, n12) = (c01.norm_squared(), c02.norm_squared(), c12.norm_squared());
+        let (best, n2) = if n01 >= n02 && n01 >= n12 {
+            (c01, n01)
+        } else if n02 >= n12 {
+            (c02, n02)
+        } else {
+            (c12, n12)
+        };
+        let n = n2.sqrt();
+        (n > 1e-300 && n.is_finite()).then(|| best / n)
+    }
 }
 
-/// Unit eigenvector of a symmetric 3x3 matrix for eigenvalue `lambda`: the
-/// largest cross product of two rows of (A - lambda I). None when degenerate.
-pub fn symmetric3_eigenvector(a: &Matrix3<f64>, lambda: f64) -> Option<Vector3<f64>> {
-    let m = a - Matrix3::identity() * lambda;
-    let (r0, r1, r2) = (
-        m.row(0).transpose(),
-        m.row(1).transpose(),
-        m.row(2).transpose(),
-    );
-    let candidates = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
-    let best = candidates
-        .iter()
-        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))?;
-    let n = best.norm();
-    (n > 1e-300 && n.is_finite()).then(|| best / n)
+/// Four symmetric 3x3 matrices side by side, one per f32 lane.
+#[derive(Clone, Copy, Debug)]
+pub struct Symmetric3x4 {
+    pub xx: f32x4,
+    pub xy: f32x4,
+    pub xz: f32x4,
+    pub yy: f32x4,
+    pub yz: f32x4,
+    pub zz: f32x4,
+}
+
+impl Symmetric3x4 {
+    /// Four matrices, each scaled to trace 1 (a scatter matrix's shape,
+    /// whose eigenvalues are then fractions of the spread and fit f32).
+    pub fn of_unit_trace(m: [Symmetric3; 4]) -> Symmetric3x4 {
+        let scale: [f64; 4] = std::array::from_fn(|l| 1.0 / m[l].trace());
+        let lanes = |f: fn(&Symmetric3) -> f64| {
+            f32x4::from(std::array::from_fn::<f32, 4, _>(|l| {
+                (f(&m[l]) * scale[l]) as f32
+            }))
+        };
+        Symmetric3x4 {
+            xx: lanes(|a| a.xx),
+            xy: lanes(|a| a.xy),
+            xz: lanes(|a| a.xz),
+            yy: lanes(|a| a.yy),
+            yz: lanes(|a| a.yz),
+            zz: lanes(|a| a.zz),
+        }
+    }
+
+    /// Per lane, [`Symmetric3::smallest_eigenvalue`] (the same three Newton
+    /// steps, a lane stopping where the scalar loop breaks) and
+    /// [`Symmetric3::eigenvector`] for it; the vector is NaN where degenerate.
+    pub fn smallest_eigenpair(&self) -> (f32x4, [f32x4; 3]) {
+        let tr = self.xx + self.yy + self.zz;
+        let c2 = self.xx * self.yy - self.xy * self.xy + self.xx * self.zz - self.xz * self.xz
+            + self.yy * self.zz
+            - self.yz * self.yz;
+        let det = self.xx * (self.yy * self.zz - self.yz * self.yz)
+            - self.xy * (self.xy * self.zz - self.yz * self.xz)
+            + self.xz * (self.xy * self.yz - self.yy * self.xz);
+        let (mut x, mut going) = (f32x4::ZERO, f32x4::ZERO.simd_eq(f32x4::ZERO));
+        let three = f32x4::splat(3.0);
+        for _ in 0..3 {
+            let p = ((tr - x) * x - c2) * x + det;
+            let dp = (tr * 2.0 - three * x) * x - c2;
+            let next = x - p / dp;
+            going = going & dp.simd_lt(f32x4::ZERO) & next.simd_gt(x) & next.is_finite();
+            x = going.bitselect(next, x);
+        }
+        let r0 = [self.xx - x, self.xy, self.xz];
+        let r1 = [self.xy, self.yy - x, self.yz];
+        let r2 = [self.xz, self.yz, self.zz - x];
+        let cross = |a: &[f32x4; 3], b: &[f32x4; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let norm2 = |c: &[f32x4; 3]| c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        let (c01, c02, c12) = (cross(&r0, &r1), cross(&r0, &r2), cross(&r1, &r2));
+        let (n01, n02, n12) = (norm2(&c01), norm2(&c02), norm2(&c12));
+        let first = n01.simd_ge(n02) & n01.simd_ge(n12);
+        let second = n02.simd_ge(n12);
+        let pick = |k: usize| first.bitselect(c01[k], second.bitselect(c02[k], c12[k]));
+        let n2 = first.bitselect(n01, second.bitselect(n02, n12));
+        let n = n2.sqrt();
+        // Degenerate (or NaN) lanes divide by NaN.
+        let n =
+            (n.simd_gt(f32x4::splat(1e-30)) & n.is_finite()).bitselect(n, f32x4::splat(f32::NAN));
+        (x, [pick(0) / n, pick(1) / n, pick(2) / n])
+    }
+}
+
+impl From<&Matrix3<f64>> for Symmetric3 {
+    /// The upper triangle of `a`.
+    fn from(a: &Matrix3<f64>) -> Symmetric3 {
+        Symmetric3 {
+            xx: a[(0, 0)],
+            xy: a[(0, 1)],
+            xz: a[(0, 2)],
+            yy: a[(1, 1)],
+            yz: a[(1, 2)],
+            zz: a[(2, 2)],
+        }
+    }
 }
 
 /// Major axis (unit) and eigenvalues (major, minor) of a symmetric 2x2 matrix [[a, b], [b, c]].
@@ -91,20 +232,47 @@ mod tests {
     #[test]
     fn closed_form_matches_nalgebra() {
         let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 0.01);
-        let ours = symmetric3_eigenvalues(&m);
+        let ours = Symmetric3::from(&m).eigenvalues();
         let mut theirs: Vec<f64> = SymmetricEigen::new(m).eigenvalues.iter().copied().collect();
         theirs.sort_by(|x, y| y.total_cmp(x));
         for (a, b) in ours.iter().zip(&theirs) {
             assert!((a - b).abs() < 1e-9, "{ours:?} vs {theirs:?}");
         }
-        let v = symmetric3_eigenvector(&m, ours[2]).unwrap();
+        let v = Symmetric3::from(&m).eigenvector(ours[2]).unwrap();
         assert!((m * v - v * ours[2]).norm() < 1e-9);
         // A surface-like scatter (positive semi-definite, one small eigenvalue).
         let scatter = Matrix3::new(4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01);
-        let exact = symmetric3_eigenvalues(&scatter)[2];
+        let scatter = Symmetric3::from(&scatter);
+        let [_, mid, exact] = scatter.eigenvalues();
         assert!(exact > 0.0);
-        let newton = symmetric3_smallest_eigenvalue(&scatter);
+        let newton = scatter.smallest_eigenvalue();
         assert!((newton - exact).abs() < 1e-6 * exact, "{newton} vs {exact}");
+        let middle = scatter.middle_eigenvalue(newton);
+        assert!((middle - mid).abs() < 1e-9 * mid, "{middle} vs {mid}");
+    }
+
+    #[test]
+    fn four_lanes_solve_as_the_scalar_method_does() {
+        // Surface-like scatters (a tilted plane with some noise), a curved
+        // patch and a degenerate line, side by side.
+        let planes = [
+            Matrix3::new(4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01),
+            Matrix3::new(2.0, -0.3, 0.4, -0.3, 1.0, 0.1, 0.4, 0.1, 0.2),
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1e-7),
+            Matrix3::new(1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+        ];
+        let scalar = planes.map(|m| Symmetric3::from(&m));
+        let (smallest, vector) = Symmetric3x4::of_unit_trace(scalar).smallest_eigenpair();
+        let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
+        for (l, m) in scalar.iter().enumerate().take(3) {
+            let exact = m.eigenvalues()[2] / m.trace();
+            assert!((smallest[l] as f64 - exact).abs() < 1e-6, "lane {l}");
+            let v = Vector3::new(vector[0][l], vector[1][l], vector[2][l]).cast::<f64>();
+            let truth = m.eigenvector(m.eigenvalues()[2]).unwrap();
+            assert!(v.dot(&truth).abs() > 1.0 - 1e-6, "lane {l}: {v} vs {truth}");
+        }
+        // Rank one: every row cross product vanishes, so there is no normal.
+        assert!(vector[0][3].is_nan());
     }
 
     #[test]
