@@ -97,6 +97,9 @@ pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) 
             let gy = p(-1, 1) + 2.0 * p(0, 1) + p(1, 1) - p(-1, -1) - 2.0 * p(0, -1) - p(1, -1);
             let i = v * w + u;
             mag[i] = gx.hypot(gy);
+            if mag[i] < low {
+                continue; // no edge: its direction is never read
+            }
             // Quantise the gradient direction to 0, 45, 90, 135 degrees.
             let angle = gy.atan2(gx).to_degrees().rem_euclid(180.0);
             dir[i] = ((angle + 22.5) / 45.0) as u8 % 4;

@@ -133,6 +133,9 @@ pub fn named_support(cloud: &Cloud, plane: [f64; 4], config: &DetectorConfig) ->
     }
 }
 
+/// Points counted between checks whether a RANSAC plane can still win.
+const RANSAC_BLOCK: usize = 2048;
+
 /// The dominant plane of the cloud, or None when no plane holds at least
 /// `support_min_fraction` of the valid points (then no support is assumed).
 pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
@@ -150,6 +153,8 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
     if pts.len() < 3 {
         return None;
     }
+    let (xs, ys, zs): (Vec<f64>, Vec<f64>, Vec<f64>) =
+        pts.iter().map(|p| (p.x, p.y, p.z)).collect();
     let tol = config.support_distance;
     let mut state = config.support_seed;
     let mut best: Option<(usize, Vector3<f64>, f64)> = None;
@@ -163,8 +168,20 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
             n = -n; // face the camera
         }
         let d = -n.dot(&a);
-        let inliers = pts.iter().filter(|p| (n.dot(p) + d).abs() < tol).count();
-        if best.is_none_or(|(k, _, _)| inliers > k) {
+        // Counted in blocks; a plane that can no longer beat the best stops
+        // early (it would not have been kept: the same planes win).
+        let to_beat = best.map_or(0, |(k, _, _)| k + 1);
+        let mut inliers = 0usize;
+        for start in (0..pts.len()).step_by(RANSAC_BLOCK) {
+            let end = (start + RANSAC_BLOCK).min(pts.len());
+            inliers += (start..end)
+                .filter(|&i| (n.x * xs[i] + n.y * ys[i] + n.z * zs[i] + d).abs() < tol)
+                .count();
+            if inliers + (pts.len() - end) < to_beat {
+                break;
+            }
+        }
+        if inliers >= to_beat {
             best = Some((inliers, n, d));
         }
     }
