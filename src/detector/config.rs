@@ -64,7 +64,10 @@ pub struct DetectorConfig {
     /// Largest pixel half-size of that neighbourhood. (default: 8)
     pub normal_max_radius_px: usize,
     /// Neighbours whose depths differ by more than this fraction of the depth are
-    /// on another surface: never mixed into a normal, never grown into. (default: 0.02)
+    /// on another surface: never mixed into a normal, never grown into. A
+    /// normal's window with no such break between consecutive readings lies
+    /// on one surface; one with a break keeps only the points within this
+    /// fraction of its centre's depth. (default: 0.02)
     pub discontinuity_ratio: f32,
     /// Next to a discontinuity the normal comes from a small window (7 x 7 px,
     /// sharp at creases) unless its standard error, sqrt(lambda_min / (N
