@@ -238,8 +238,9 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     let columns = Columns::new(&points);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
-    let radius_at = |z: f32| // (+ 0.5 and truncation: round() is a libm call, and the value is positive)
-        ((config.normal_radius * k.fx / z as f64 + 0.5) as usize).clamp(r_min, r_max);
+    // Rounded by + 0.5 and truncation (the value is positive; round() is a libm call).
+    let radius_at =
+        |z: f32| ((config.normal_radius * k.fx / z as f64 + 0.5) as usize).clamp(r_min, r_max);
     let max_edge_error = (config.edge_normal_error_deg as f64).to_radians();
     // One row: each pixel's moments, then the normals four pixels at a time.
     let row = |v: usize,
