@@ -139,7 +139,7 @@ struct Batch {
     len: usize,
     pixel: [usize; 4],
     point: [Vector3<f32>; 4],
-    scatter: [Option<Symmetric3>; 4],
+    scatter: [Symmetric3; 4],
 }
 
 impl Batch {
@@ -152,7 +152,7 @@ impl Batch {
         curvature: &mut [f32],
     ) {
         (self.pixel[self.len], self.point[self.len]) = (u, at);
-        self.scatter[self.len] = Some(scatter);
+        self.scatter[self.len] = scatter;
         self.len += 1;
         if self.len == 4 {
             self.flush(normals, curvature);
@@ -166,9 +166,7 @@ impl Batch {
             return;
         }
         // Empty lanes solve a copy of the first.
-        let first = self.scatter[0].expect("a batch starts with a pixel");
-        let lanes =
-            std::array::from_fn(|l| self.scatter[l].filter(|_| l < self.len).unwrap_or(first));
+        let lanes = std::array::from_fn(|l| self.scatter[if l < self.len { l } else { 0 }]);
         let (smallest, vector) = Symmetric3x4::of_unit_trace(lanes).smallest_eigenpair();
         let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
         for l in 0..self.len {

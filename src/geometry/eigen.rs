@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use wide::f32x4;
 
 /// A symmetric 3x3 matrix by its six distinct entries (a scatter matrix).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Symmetric3 {
     pub xx: f64,
     pub xy: f64,
