@@ -360,7 +360,7 @@ impl Columns {
                 let j0 = vv * w + start;
                 let z = lanes(&self.z, j0);
                 let nearer = z.simd_lt(az).bitselect(z, az);
-                // False for NaN: a hole is on no surface.
+                // `same_surface` in lanes; false for NaN: a hole is on no surface.
                 let on = (z - az).abs().simd_le(ratio * nearer)
                     & lane.simd_lt(f32x4::splat((u1 - start) as f32));
                 let x = (lanes(&self.x, j0) - ax) & on;
