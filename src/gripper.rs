@@ -95,7 +95,7 @@ impl GripperModel {
         let finger = |side: &str, sign: f64| {
             format!(
                 r#"<body name="gripper_finger_{side}">
-        <joint name="gripper_slide_{side}" type="slide" axis="{sign} 0 0" limited="true" range="0 {half}" damping="20" armature="0.1"/>
+        <joint name="gripper_slide_{side}" type="slide" axis="{sign} 0 0" limited="true" range="0 {half}" damping="{FINGER_DAMPING}" armature="0.1"/>
         <geom name="gripper_pad_{side}" type="box" pos="{x} 0 {zc}" size="{ht} {hw} {hl}" mass="0.05" friction="{mu} 0.01 0.001" condim="4" solmix="1000" solref="0.004 1" solimp="0.99 0.999 0.0005" group="{group}" rgba=".2 .2 .2 1"/>
       </body>"#,
                 x = sign * t / 2.0,
@@ -162,6 +162,11 @@ impl GripperModel {
 
 /// The geom group of every gripper geom: renders hide it from the camera.
 pub const GRIPPER_GEOM_GROUP: usize = 3;
+
+/// Viscous damping of each finger's slide joint (N s/m): with both fingers
+/// pressing at the force limit, nothing else resists the object and the
+/// fingers sliding together along the closing axis.
+pub const FINGER_DAMPING: f64 = 20.0;
 
 /// How far a finger's commanded position must be inside the finger for its
 /// position actuator to press with the full `finger_force` (m): the

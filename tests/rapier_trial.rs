@@ -60,14 +60,16 @@ fn a_box_comes_up_in_both_engines_a_miss_and_a_grasp_into_the_table_fail_alike()
     );
 }
 
-/// Rapier's close ends at rest on MuJoCo's rule: the box comes up as it
-/// does after the full 0.6 s close, to within a millimetre, and sooner.
+/// Rapier's close and hold end at rest on MuJoCo's rules: the box comes up
+/// as it does after the full 0.6 s close and 0.5 s hold, to within a
+/// millimetre, and sooner.
 #[test]
-fn rapiers_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
+fn rapiers_close_or_hold_that_ends_at_rest_lifts_the_box_as_the_full_ones_do() {
     let scene = box_scene(0.1);
-    let run = |close_rest_speed: f64| {
+    let run = |close_rest_speed: f64, hold_rest_speed: f64| {
         let config = TrialConfig {
             close_rest_speed,
+            hold_rest_speed,
             ..TrialConfig::default()
         };
         let g = grasp([0.0, 0.0, 0.015]);
@@ -75,23 +77,27 @@ fn rapiers_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
             .unwrap()
             .0
     };
-    let (early, full) = (run(TrialConfig::default().close_rest_speed), run(0.0));
-    assert_eq!(
-        (early.outcome, full.outcome),
-        (Outcome::Success, Outcome::Success)
-    );
-    assert!(
-        (early.target_rise - full.target_rise).abs() < 0.001,
-        "rose {:.4} m after the early close, {:.4} m after the full one",
-        early.target_rise,
-        full.target_rise
-    );
-    assert!(
-        early.simulated_s < full.simulated_s - 0.2,
-        "{:.3} s against the full close's {:.3} s",
-        early.simulated_s,
-        full.simulated_s
-    );
+    let c = TrialConfig::default();
+    let full = run(0.0, 0.0);
+    assert_eq!(full.outcome, Outcome::Success, "{full:?}");
+    for (what, early) in [
+        ("close", run(c.close_rest_speed, 0.0)),
+        ("hold", run(0.0, c.hold_rest_speed)),
+    ] {
+        assert_eq!(early.outcome, Outcome::Success, "{what}: {early:?}");
+        assert!(
+            (early.target_rise - full.target_rise).abs() < 0.001,
+            "rose {:.4} m after the early {what}, {:.4} m after the full one",
+            early.target_rise,
+            full.target_rise
+        );
+        assert!(
+            early.simulated_s < full.simulated_s - 0.2,
+            "the early {what}: {:.3} s against the full trial's {:.3} s",
+            early.simulated_s,
+            full.simulated_s
+        );
+    }
 }
 
 /// Nightly scene 109's cup, standing, gripped across its rim from above

@@ -223,12 +223,13 @@ fn fingers_closing_at_the_grippers_speed_do_not_drive_a_battery_into_the_table()
     );
 }
 
-/// The close ends once the squeeze is at rest: the box gripped across its
-/// 5 cm side comes up as it does when the close runs its full 0.6 s, to
-/// within a tenth of a millimetre, and sooner (the fingers, 8 cm apart,
-/// shut on it within 0.15 s at 0.1 m/s).
+/// The close ends once the squeeze is at rest, and the hold once the world
+/// is: the box gripped across its 5 cm side comes up as it does when the
+/// close runs its full 0.6 s and the hold its full 0.5 s, to within a tenth
+/// of a millimetre, and sooner (the fingers, 8 cm apart, shut on it within
+/// 0.15 s at 0.1 m/s; the lifted box is still well before the hold ends).
 #[test]
-fn a_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
+fn a_close_or_hold_that_ends_at_rest_lifts_the_box_as_the_full_ones_do() {
     let scene = box_scene(0.15);
     let model = Model::from_xml_str(&scene.mjcf()).unwrap();
     let grasp = Grasp {
@@ -237,10 +238,11 @@ fn a_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
         closing: [0.0, 1.0, 0.0],
         opening: 0.08,
     };
-    let lifted = |close_rest_speed: f64| {
+    let lifted = |close_rest_speed: f64, hold_rest_speed: f64| {
         let mut data = Data::new(&model).unwrap();
         let config = TrialConfig {
             close_rest_speed,
+            hold_rest_speed,
             ..TrialConfig::default()
         };
         run_trial(
@@ -252,25 +254,34 @@ fn a_close_that_ends_at_rest_lifts_the_box_as_the_full_close_does() {
         )
         .unwrap()
     };
-    let (early, full) = (lifted(TrialConfig::default().close_rest_speed), lifted(0.0));
-    assert_eq!(early.outcome, Outcome::Success, "{early:?}");
-    assert_eq!(full.outcome, Outcome::Success, "{full:?}");
-    assert!(
-        (early.target_rise - full.target_rise).abs() < 1e-4,
-        "rose {:.5} m after the early close, {:.5} m after the full one",
-        early.target_rise,
-        full.target_rise
-    );
     let c = TrialConfig::default();
+    let full = lifted(0.0, 0.0);
     let protocol = c.pregrasp_offset / c.speed + c.close_s + c.lift / c.speed + c.hold_s;
     assert!(
         (full.simulated_s - protocol).abs() < 0.01,
-        "the full close ran {:.3} s of a {protocol:.3} s protocol",
+        "the full trial ran {:.3} s of a {protocol:.3} s protocol",
         full.simulated_s
     );
-    assert!(
-        early.simulated_s < protocol - 0.2,
-        "the early close ran {:.3} s of a {protocol:.3} s protocol",
-        early.simulated_s
-    );
+    assert_eq!(full.outcome, Outcome::Success, "{full:?}");
+    for (what, early) in [
+        ("close", lifted(c.close_rest_speed, 0.0)),
+        ("hold", lifted(0.0, c.hold_rest_speed)),
+        (
+            "close and hold",
+            lifted(c.close_rest_speed, c.hold_rest_speed),
+        ),
+    ] {
+        assert_eq!(early.outcome, Outcome::Success, "{what}: {early:?}");
+        assert!(
+            (early.target_rise - full.target_rise).abs() < 1e-4,
+            "rose {:.5} m after the early {what}, {:.5} m after the full one",
+            early.target_rise,
+            full.target_rise
+        );
+        assert!(
+            early.simulated_s < protocol - 0.2,
+            "the early {what} ran {:.3} s of a {protocol:.3} s protocol",
+            early.simulated_s
+        );
+    }
 }

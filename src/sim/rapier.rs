@@ -470,15 +470,19 @@ impl RapierWorld {
                         .is_some_and(|b| (b.translation() - origin).dot(x) * sign < TOUCH);
                     shut || self.world.contact_pairs_with(pad).any(Self::in_contact)
                 });
-        let speed = self
-            .bodies
+        pressing && self.fastest_speed() < rest_speed
+    }
+
+    /// The fastest speed of an object or finger (m/s), angular speeds
+    /// times `ANGULAR_LEVER`, as MuJoCo's trial measures it.
+    fn fastest_speed(&self) -> f64 {
+        self.bodies
             .iter()
             .map(|b| b.1)
             .chain(self.fingers)
             .filter_map(|h| self.world.bodies.get(h))
             .map(|b| b.linvel().length().max(b.angvel().length() * ANGULAR_LEVER))
-            .fold(0.0, f64::max);
-        pressing && speed < rest_speed
+            .fold(0.0, f64::max)
     }
 
     /// Sets the base's pose for the next step (kinematic).
@@ -501,7 +505,8 @@ impl RapierWorld {
 
     /// A real gripper's grasp: each finger moves in at the closing speed
     /// (the force that reaches it in one step, within the limit) until its
-    /// pad touches something, then presses with the force limit.
+    /// pad touches something, then presses with the force limit less the
+    /// slide joint's damping (`FINGER_DAMPING`, as MuJoCo's joint has it).
     fn drive_fingers(&mut self) {
         let limit = self.hand.finger_force;
         let base_velocity = self
@@ -517,7 +522,10 @@ impl RapierWorld {
                 let inward = *b.rotation() * Vector::new(-sign, 0.0, 0.0);
                 let speed = (b.linvel() - base_velocity).dot(inward);
                 let push = if touching {
-                    limit
+                    // MuJoCo's slide joints damp the sliding: without it a
+                    // held object drifted between the fingers at a constant
+                    // few mm/s, the hold never at rest.
+                    limit - crate::gripper::FINGER_DAMPING * speed
                 } else {
                     (FINGER_MASS * (self.closing_speed - speed) / DT).clamp(-limit, limit)
                 };
@@ -743,10 +751,19 @@ pub fn run_trial_recorded(
         w.run(lift_steps, |w, k| {
             hold(w, config.lift * (k + 1) as f64 / lift_steps as f64)
         })?;
-        w.run((config.hold_s / DT).round() as usize, |w, _| {
-            hold(w, config.lift)
-        })?;
-        time += (close_steps + lift_steps) as f64 * DT + config.hold_s;
+        // Until `hold_s`, or until the world is at rest, as MuJoCo's hold.
+        let (mut rest, mut hold_steps) = (RestWatch::new(DT), 0);
+        for k in 1..=(config.hold_s / DT).round() as usize {
+            hold(&mut w, config.lift);
+            if !w.step() {
+                return Err(Outcome::Unstable);
+            }
+            hold_steps = k;
+            if rest.at_rest(k, || w.fastest_speed() < config.hold_rest_speed) {
+                break;
+            }
+        }
+        time += (close_steps + lift_steps + hold_steps) as f64 * DT;
         let lifted = w.lifted(config);
         let held = match w.pad_touches(target_body) {
             [Some(a), Some(b)] => a.dot(&b) < -0.5,

@@ -90,6 +90,12 @@ pub struct TrialConfig {
     pub lift: f64,
     /// Hold after the lift. (default: 0.5)
     pub hold_s: f64,
+    /// The hold (in either engine) ends before `hold_s` once the world's
+    /// fastest speed (as `close_rest_speed` measures it) has stayed below
+    /// this at two checks 20 ms apart (m/s): the hand is still, so what
+    /// would follow is at rest, and the judgement the same. 0 runs every
+    /// hold to `hold_s`. (default: 0.001, settling's rest speed)
+    pub hold_rest_speed: f64,
     /// An object counts as lifted when it rose this much. (default: 0.05)
     pub success_rise: f64,
 }
@@ -121,6 +127,7 @@ impl Default for TrialConfig {
             close_rest_speed: 1e-3,
             lift: 0.10,
             hold_s: 0.5,
+            hold_rest_speed: 1e-3,
             success_rise: 0.05,
         }
     }
@@ -307,7 +314,7 @@ struct Trial<'c> {
 }
 
 /// Whether a phase's world has come to rest: still at two checks in a row,
-/// `REST_CHECK_S` apart (both engines' closes end on it).
+/// `REST_CHECK_S` apart (both engines' closes and holds end on it).
 pub(crate) struct RestWatch {
     every: usize,
     calm: usize,
@@ -456,7 +463,7 @@ impl Trial<'_> {
         Ok(touched_target)
     }
 
-    /// Lifts straight up at the trial speed, then holds.
+    /// Lifts straight up at the trial speed, then holds until `hold_s` or rest.
     fn lift_and_hold(&self, data: &mut Data<'_>, here: Vector3<f64>) -> Phase<()> {
         let c = self.config;
         let lift_steps = (c.lift / c.speed / self.dt).round() as usize;
@@ -465,8 +472,12 @@ impl Trial<'_> {
             data.set_mocap_pos(self.hand.mocap, (here + up).into());
             self.step(data)?;
         }
-        for _ in 0..(c.hold_s / self.dt).round() as usize {
+        let mut rest = RestWatch::new(self.dt);
+        for k in 1..=(c.hold_s / self.dt).round() as usize {
             self.step(data)?;
+            if rest.at_rest(k, || self.hand.world_speed(data.qvel()) < c.hold_rest_speed) {
+                break;
+            }
         }
         Ok(())
     }
