@@ -163,6 +163,13 @@ impl GripperModel {
 /// The geom group of every gripper geom: renders hide it from the camera.
 pub const GRIPPER_GEOM_GROUP: usize = 3;
 
+/// The gripper's bodies that carry geoms, as `GripperModel::to_mjcf` names them.
+pub const GRIPPER_BODIES: [&str; 3] = [
+    "gripper_base",
+    "gripper_finger_plus",
+    "gripper_finger_minus",
+];
+
 /// Viscous damping of each finger's slide joint (N s/m): with both fingers
 /// pressing at the force limit, nothing else resists the object and the
 /// fingers sliding together along the closing axis.

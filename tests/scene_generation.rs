@@ -139,6 +139,20 @@ fn settled_scenes_are_at_rest_without_deep_penetration() {
     }
 }
 
+/// Pile 20 of this suite diverged (BADQACC) at its second step when the
+/// drop box's walls were boxes; with the walls as planes it settles, every
+/// object kept, at rest without deep contacts.
+#[test]
+fn a_pile_that_diverged_in_a_box_of_wall_boxes_settles_at_rest() {
+    let suite = Suite::from_toml(
+        "name = \"pile5\"\nseed = 11\n[[groups]]\nmode = \"pile\"\nscenes = 32\nobjects = 5\nobject_set = [\"paper\", \"primitives\"]\n",
+    )
+    .unwrap();
+    let scene = generate::generate(&suite, 20).unwrap();
+    assert_eq!(scene.objects.len(), 5, "removed: {:?}", scene.removed);
+    check_at_rest(&scene);
+}
+
 #[test]
 fn packed_placements_are_free_of_overlap() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);

@@ -2,7 +2,7 @@
 //! placed by the group's mode and settled in MuJoCo until at rest (bounded
 //! time); objects that leave the support are removed and reported.
 
-use super::mjcf::{self, BIN_HEIGHT, BIN_INNER, TABLE_HALF, Walls};
+use super::mjcf::{self, BIN_INNER, TABLE_HALF};
 use super::objects::{self, ObjectDef};
 use super::suite::{Group, Mode, Suite, Support};
 use super::{Scene, SceneCamera, SceneObject, SettleReport, uniform};
@@ -16,8 +16,9 @@ use rand_chacha::rand_core::SeedableRng;
 
 /// Objects count as at rest below this speed (m/s) (angular speed times 5 cm counts too).
 pub const REST_SPEED: f64 = 1e-3;
-/// The coarse settling phase ends below this speed (m/s): 4 ms steps leave
-/// a pile trembling at 1-3 mm/s, which the fine phase stills.
+/// The coarse settling phase ends below this speed (m/s): its long steps
+/// and soft contacts leave a pile trembling at a few mm/s, which the fine
+/// phase stills.
 pub const NEARLY_AT_REST_SPEED: f64 = 5e-3;
 /// Longest settling phase (simulated s).
 pub const MAX_SETTLE_S: f64 = 5.0;
@@ -177,11 +178,17 @@ pub fn place_packed(defs: Vec<ObjectDef>, rng: &mut ChaCha8Rng) -> (Vec<SceneObj
     })
 }
 
-/// Time step of settling's first, coarse phase (s): twice the scene's 2 ms.
-/// A step costs the same at either size, so the coarse phase halves the steps
-/// of a pile's fall; MuJoCo softens the 5 ms contacts to 2 steps (8 ms) there,
-/// which the fine phase then stiffens again.
-pub const COARSE_SETTLE_TIMESTEP: f64 = 0.004;
+/// Time step of settling's first, coarse phase (s): three times the scene's
+/// 2 ms. A step costs the same at any size, so the coarse phase takes a
+/// third of the steps; MuJoCo softens the 5 ms contacts to 2 steps (12 ms)
+/// there, which the fine phase then stiffens again. (At 8 ms the softer
+/// contacts took a third longer to come to rest, in simulated time.)
+pub const COARSE_SETTLE_TIMESTEP: f64 = 0.006;
+
+/// Friction impedance ratio of the coarse phase: MuJoCo's default 1, where
+/// the scene's 10 (friction as stiff as it can be, for the trials' grip)
+/// costs a fifth more Newton iterations a step. The fine phase restores it.
+pub const COARSE_SETTLE_IMPRATIO: f64 = 1.0;
 
 /// Which phases of settling to run.
 #[derive(Clone, Copy, PartialEq)]
@@ -193,22 +200,23 @@ enum Phases {
 }
 
 /// Settles the scene in up to two phases, each for at most `MAX_SETTLE_S`: at
-/// `COARSE_SETTLE_TIMESTEP` until nearly at rest, then, from that state, at
-/// the scene's own time step until at rest, so the poses rest under the
-/// contacts the trials use. Returns the settled poses, the simulated time and
-/// the last maximum speed.
+/// `COARSE_SETTLE_TIMESTEP` and `COARSE_SETTLE_IMPRATIO` until nearly at
+/// rest, then, from that state, with the scene's own settings until at rest,
+/// so the poses rest under the contacts the trials use. Returns the settled
+/// poses, the simulated time and the last maximum speed.
 fn settle(
     support: Support,
     objects: &[SceneObject],
-    walls: Option<Walls>,
+    drop_box: Option<[f64; 2]>,
     phases: Phases,
     camera: &SceneCamera,
     gripper: &GripperModel,
 ) -> Result<(Vec<SceneObject>, f64, f64)> {
-    let xml = mjcf::scene_mjcf(&support, objects, walls, camera, gripper);
+    let xml = mjcf::scene_mjcf(&support, objects, drop_box, camera, gripper);
     let mut model = Model::from_xml_str(&xml)?;
-    let fine = model.timestep();
+    let (fine, impratio) = (model.timestep(), model.impratio());
     model.set_timestep(COARSE_SETTLE_TIMESTEP)?;
+    model.set_impratio(COARSE_SETTLE_IMPRATIO)?;
     let mut data = Data::new(&model)?;
     let (mut total, mut speed) =
         step_until_at_rest(&mut data, objects.len(), NEARLY_AT_REST_SPEED)?;
@@ -216,6 +224,7 @@ fn settle(
         let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
         drop(data);
         model.set_timestep(fine)?;
+        model.set_impratio(impratio)?;
         data = Data::new(&model)?;
         data.qpos_mut().copy_from_slice(&qpos);
         data.qvel_mut().copy_from_slice(&qvel);
@@ -354,8 +363,8 @@ fn settle_scene(
 ) -> Result<(Vec<SceneObject>, f64, f64)> {
     let support = group.support();
     let drop_box = match group.mode {
-        Mode::Pile => Some((0.12, 0.1, 0.5)),
-        Mode::Bin => Some((BIN_INNER[0], BIN_INNER[1], 0.5 - BIN_HEIGHT)),
+        Mode::Pile => Some([0.12, 0.1]),
+        Mode::Bin => Some(BIN_INNER),
         Mode::Single | Mode::Packed => None,
     };
     let phases = match drop_box {

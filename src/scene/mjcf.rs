@@ -2,7 +2,7 @@
 //! parked out of the way and hidden from the camera, the camera.
 
 use super::{SceneCamera, SceneObject, Support, objects::TABLE_RGBA};
-use crate::gripper::GripperModel;
+use crate::gripper::{GRIPPER_BODIES, GripperModel};
 
 /// The table top: z = 0 is its surface, the workspace centre is the origin.
 pub const TABLE_HALF: [f64; 3] = [0.4, 0.3, 0.02];
@@ -42,7 +42,37 @@ fn walls_xml(name: &str, walls: Walls) -> String {
     .join("\n    ")
 }
 
-/// The MJCF of a scene. `temporary_walls` are the pile's drop box.
+/// The drop box's four walls as inward-facing planes at its inner half
+/// sizes (x, y), with the parked gripper's bodies kept out of their
+/// contacts: MuJoCo's planes are unbounded, the drop box only ever holds
+/// falling objects, and a plane's contacts are analytic where a wall box's
+/// with a cylinder go through MPR several times a step (`multiccd`). Wall
+/// boxes cost twice the collision time of a pile's first settling phase and
+/// let one pile in 32 of a test suite diverge at its second step.
+fn drop_box_xml([hx, hy]: [f64; 2]) -> (String, String) {
+    let walls = [
+        ([0.0, hy], [0.0, -1.0]),
+        ([0.0, -hy], [0.0, 1.0]),
+        ([hx, 0.0], [-1.0, 0.0]),
+        ([-hx, 0.0], [1.0, 0.0]),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(k, ([x, y], [nx, ny]))| {
+        format!(r#"<geom name="drop_box_{k}" type="plane" pos="{x} {y} 0" zaxis="{nx} {ny} 0" size="0 0 1" friction="{WALL_FRICTION} 0.005 0.0001"/>"#)
+    })
+    .collect::<Vec<_>>()
+    .join("\n    ");
+    let excluded = GRIPPER_BODIES
+        .iter()
+        .map(|b| format!(r#"<exclude body1="world" body2="{b}"/>"#))
+        .collect::<Vec<_>>()
+        .join("\n    ");
+    (walls, excluded)
+}
+
+/// The MJCF of a scene. `drop_box` is the inner half size (x, y) of the
+/// pile's temporary drop box ([`drop_box_xml`]), for settling only.
 ///
 /// Physics settings: 2 ms steps; elliptic friction cones with impratio 10;
 /// `multiccd` (several contact points between convex geoms: without it a
@@ -58,7 +88,7 @@ fn walls_xml(name: &str, walls: Walls) -> String {
 pub fn scene_mjcf(
     support: &Support,
     objects: &[SceneObject],
-    temporary_walls: Option<Walls>,
+    drop_box: Option<[f64; 2]>,
     camera: &SceneCamera,
     gripper: &GripperModel,
 ) -> String {
@@ -79,8 +109,11 @@ pub fn scene_mjcf(
     if *support == Support::Bin {
         world.push(walls_xml("bin", (BIN_INNER[0], BIN_INNER[1], BIN_HEIGHT)));
     }
-    if let Some(w) = temporary_walls {
-        world.push(walls_xml("drop_box", w));
+    let mut excluded = String::new();
+    if let Some(half) = drop_box {
+        let (walls, exclude) = drop_box_xml(half);
+        world.push(walls);
+        excluded = format!("\n  <contact>\n    {exclude}\n  </contact>");
     }
     for o in objects {
         let ([x, y, z], [qw, qx, qy, qz]) = (o.pos, o.quat);
@@ -124,7 +157,7 @@ pub fn scene_mjcf(
   </actuator>
   <equality>
     {eq}
-  </equality>
+  </equality>{excluded}
 </mujoco>
 "#,
         w = camera.width,

@@ -345,13 +345,9 @@ impl Trial<'_> {
         data.step().map_err(|_| Outcome::Unstable)?;
         if let Some(r) = &self.recorder {
             let model = data.model();
-            let named = [
-                "gripper_base",
-                "gripper_finger_plus",
-                "gripper_finger_minus",
-            ]
-            .iter()
-            .filter_map(|n| model.id(ObjectKind::Body, n));
+            let named = crate::gripper::GRIPPER_BODIES
+                .iter()
+                .filter_map(|n| model.id(ObjectKind::Body, n));
             let bodies: Vec<usize> = self.bodies.iter().map(|b| b.0).chain(named).collect();
             r.borrow_mut().offer(data.time() - self.t0, || {
                 bodies

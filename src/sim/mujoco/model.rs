@@ -208,6 +208,24 @@ impl Model {
         Ok(())
     }
 
+    /// The ratio of frictional to normal constraint impedance (elliptic cones).
+    pub fn impratio(&self) -> f64 {
+        self.raw().opt.impratio
+    }
+
+    /// Sets the impedance ratio of `Data` stepped afterwards: above 1 the
+    /// friction is stiffer than the normal force's constraint.
+    pub fn set_impratio(&mut self, impratio: f64) -> Result<()> {
+        if !(impratio.is_finite() && impratio > 0.0) {
+            return Err(Error::Usage(format!(
+                "impratio {impratio} must be a positive number"
+            )));
+        }
+        // SAFETY: as `set_timestep`.
+        unsafe { self.raw.as_mut().opt.impratio = impratio };
+        Ok(())
+    }
+
     /// Sets the off-screen buffer size used by renderers created afterwards.
     pub fn set_offscreen_size(&mut self, width: u32, height: u32) -> Result<()> {
         const MAX: u32 = 16384;
