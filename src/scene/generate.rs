@@ -20,6 +20,11 @@ pub const REST_SPEED: f64 = 1e-3;
 /// and soft contacts leave a pile trembling at a few mm/s, which the fine
 /// phase stills.
 pub const NEARLY_AT_REST_SPEED: f64 = 5e-3;
+/// The drop box goes once its contents are slower than this (m/s): VGN's
+/// rest speed for its drop box. The pile settles again without it, so
+/// what still creeps (a cylinder sliding down a wall at 1 cm/s for seconds)
+/// need not stop first.
+pub const DROP_BOX_REST_SPEED: f64 = 1e-2;
 /// Longest settling phase (simulated s).
 pub const MAX_SETTLE_S: f64 = 5.0;
 /// Clearance kept between objects placed side by side (m).
@@ -218,8 +223,11 @@ fn settle(
     model.set_timestep(COARSE_SETTLE_TIMESTEP)?;
     model.set_impratio(COARSE_SETTLE_IMPRATIO)?;
     let mut data = Data::new(&model)?;
-    let (mut total, mut speed) =
-        step_until_at_rest(&mut data, objects.len(), NEARLY_AT_REST_SPEED)?;
+    let coarse_rest = match phases {
+        Phases::Coarse => DROP_BOX_REST_SPEED,
+        Phases::CoarseThenFine => NEARLY_AT_REST_SPEED,
+    };
+    let (mut total, mut speed) = step_until_at_rest(&mut data, objects.len(), coarse_rest)?;
     if phases == Phases::CoarseThenFine {
         let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
         drop(data);
