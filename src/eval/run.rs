@@ -105,17 +105,23 @@ pub fn evaluate_scene_in(
     gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
 ) -> Result<SceneResult> {
     let scene = generate(suite, index)?;
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let model = Model::from_xml_str(&scene.mjcf())?;
-    let view = scene.render_in(&model, 0, gl)?;
-    let render_ms = t.elapsed().as_secs_f64() * 1e3;
+    let compile_ms = ms(t);
+    let t = Instant::now();
+    let clean = scene.render_clean_in(&model, gl)?;
+    let render_ms = ms(t);
+    let t = Instant::now();
+    let view = scene.sensed(clean, 0);
+    let noise_ms = ms(t);
     let t = Instant::now();
     let Detection {
         candidates: all,
         overlay,
         error: detector_error,
     } = detect(config, &scene.gripper, &view.noisy, index as u64);
-    let detect_ms = t.elapsed().as_secs_f64() * 1e3;
+    let detect_ms = ms(t);
     let pictures = if index < PICTURED_SCENES {
         let color = crate::sensor::canvas::Canvas::from_frame(&view.noisy).png()?;
         vec![
@@ -159,7 +165,9 @@ pub fn evaluate_scene_in(
                 .is_some_and(|(g, _)| g.mode == crate::scene::Mode::Single),
             objects: scene.objects.iter().map(|o| o.def.name.clone()).collect(),
             rows,
+            compile_ms,
             render_ms,
+            noise_ms,
             detect_ms,
             trial_wall_ms,
             rapier_trial_wall_ms,

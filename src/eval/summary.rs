@@ -117,7 +117,14 @@ pub struct SceneRecord {
     /// The objects on the table (their definitions' names).
     pub objects: Vec<String>,
     pub rows: Vec<CandidateRow>,
+    /// Compiling the scene's model, which renders and runs its trials.
+    #[serde(default)]
+    pub compile_ms: f64,
+    /// Rendering its camera: GL set-up for the model, draw and read-back.
     pub render_ms: f64,
+    /// The sensor noise on the render.
+    #[serde(default)]
+    pub noise_ms: f64,
     pub detect_ms: f64,
     pub trial_wall_ms: Vec<f64>,
     /// Wall time of each rapier3d trial (with `--engine both`).
@@ -368,8 +375,16 @@ pub fn summarize_as(
     }
     let timing_ms = BTreeMap::from([
         (
+            "compile".to_string(),
+            spread(results.iter().map(|s| s.compile_ms).collect()),
+        ),
+        (
             "render".to_string(),
             spread(results.iter().map(|s| s.render_ms).collect()),
+        ),
+        (
+            "noise".to_string(),
+            spread(results.iter().map(|s| s.noise_ms).collect()),
         ),
         (
             "detect".to_string(),
@@ -481,7 +496,9 @@ mod tests {
             index,
             objects: vec![object.into()],
             rows,
+            compile_ms: 0.0,
             render_ms: 0.0,
+            noise_ms: 0.0,
             detect_ms: 0.0,
             trial_wall_ms: Vec::new(),
         }

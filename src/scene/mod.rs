@@ -226,6 +226,17 @@ impl Scene {
         frame: u64,
         gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
     ) -> Result<SceneView> {
+        let clean = self.render_clean_in(model, gl)?;
+        Ok(self.sensed(clean, frame))
+    }
+
+    /// The perfect render of the scene's camera (gripper hidden), in the GL
+    /// context `gl` holds, as [`Scene::render_in`] makes it.
+    pub fn render_clean_in(
+        &self,
+        model: &crate::sim::mujoco::Model,
+        gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
+    ) -> Result<crate::sim::CameraView> {
         use crate::sim::mujoco::{Data, OffscreenContext, RenderOptions, Renderer};
         let mut data = Data::new(model)?;
         let context = match gl.take() {
@@ -239,10 +250,16 @@ impl Scene {
         };
         let clean = crate::sim::render_camera(&mut renderer, &mut data, "camera", &options)?;
         *gl = renderer.into_context();
+        Ok(clean)
+    }
+
+    /// The `frame`-th noisy reading of a clean render: the scene's sensor
+    /// noise, drawn from the scene's seed and the frame number.
+    pub fn sensed(&self, clean: crate::sim::CameraView, frame: u64) -> SceneView {
         let noise_seed =
             (self.seed ^ NOISE_STREAM).wrapping_add(frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let noisy = crate::sensor::noise::apply(&clean.frame, &self.noise, noise_seed);
-        Ok(SceneView { clean, noisy })
+        SceneView { clean, noisy }
     }
 
     /// Writes `scene.json` and `scene.xml` into `dir`.
