@@ -1,6 +1,6 @@
 //! One complete grasp trial (pre-grasp, approach, close, lift 10 cm, hold
-//! 0.5 s) in a settled 5-object packed scene: the grasp slips, so its close
-//! runs the whole 0.6 s and the trial 2.6 s simulated.
+//! until at rest or 0.5 s) in a settled 5-object packed scene: the grasp
+//! slips, so its close runs the whole 0.6 s, and the trial 2.16 s simulated.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Suite, generate::generate};
