@@ -139,7 +139,7 @@ fn settled_scenes_are_at_rest_without_deep_penetration() {
     }
 }
 
-/// Pile 20 of this suite diverged (BADQACC) at its second step when the
+/// Pile 20 of this suite diverged (BADQACC) within 0.07 s when the
 /// drop box's walls were boxes; with the walls as planes it settles, every
 /// object kept, at rest without deep contacts.
 #[test]

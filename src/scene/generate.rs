@@ -206,7 +206,8 @@ enum Phases {
 
 /// Settles the scene in up to two phases, each for at most `MAX_SETTLE_S`: at
 /// `COARSE_SETTLE_TIMESTEP` and `COARSE_SETTLE_IMPRATIO` until nearly at
-/// rest, then, from that state, with the scene's own settings until at rest,
+/// rest (in a drop box, until `DROP_BOX_REST_SPEED`), then, from that
+/// state, with the scene's own settings until at rest,
 /// so the poses rest under the contacts the trials use. Returns the settled
 /// poses, the simulated time and the last maximum speed.
 fn settle(

@@ -48,7 +48,7 @@ fn walls_xml(name: &str, walls: Walls) -> String {
 /// falling objects, and a plane's contacts are analytic where a wall box's
 /// with a cylinder go through MPR several times a step (`multiccd`). Wall
 /// boxes cost twice the collision time of a pile's first settling phase and
-/// let one pile in 32 of a test suite diverge at its second step.
+/// let one pile in 32 of a test suite diverge in its first 0.07 s.
 fn drop_box_xml([hx, hy]: [f64; 2]) -> (String, String) {
     let walls = [
         ([0.0, hy], [0.0, -1.0]),
