@@ -160,26 +160,57 @@ fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
 }
 
 /// One pass of a separable filter with an odd `kernel`, along rows
-/// (`horizontal`) or columns; the border pixels repeat outwards.
+/// (`horizontal`) or columns; the border pixels repeat outwards. Each output
+/// is the kernel's products summed in kernel order; away from the border a
+/// whole row of outputs accumulates one tap at a time (the same sums, in
+/// loops the compiler vectorises).
 fn convolve(img: &[f32], w: usize, h: usize, kernel: &[f32], horizontal: bool) -> Vec<f32> {
-    let radius = (kernel.len() / 2) as isize;
+    let r = kernel.len() / 2;
     let clamp = |x: isize, n: usize| x.clamp(0, n as isize - 1) as usize;
+    // One output by the definition, at any pixel.
+    let at = |u: usize, v: usize| -> f32 {
+        let mut taps = kernel.iter().enumerate().map(|(k, c)| {
+            let d = k as isize - r as isize;
+            let j = if horizontal {
+                v * w + clamp(u as isize + d, w)
+            } else {
+                clamp(v as isize + d, h) * w + u
+            };
+            c * img[j]
+        });
+        let first = taps.next().unwrap_or(0.0);
+        taps.fold(first, |sum, x| sum + x)
+    };
     let mut out = vec![0.0f32; w * h];
-    for v in 0..h {
-        for u in 0..w {
-            out[v * w + u] = kernel
-                .iter()
-                .enumerate()
-                .map(|(k, c)| {
-                    let d = k as isize - radius;
-                    let j = if horizontal {
-                        v * w + clamp(u as isize + d, w)
-                    } else {
-                        clamp(v as isize + d, h) * w + u
-                    };
-                    c * img[j]
-                })
-                .sum();
+    for (v, row) in out.chunks_exact_mut(w).enumerate() {
+        if horizontal && w > 2 * r {
+            let src = &img[v * w..(v + 1) * w];
+            let inner = &mut row[r..w - r];
+            for (o, &x) in inner.iter_mut().zip(&src[..w - 2 * r]) {
+                *o = kernel[0] * x;
+            }
+            for (k, &c) in kernel.iter().enumerate().skip(1) {
+                for (o, &x) in inner.iter_mut().zip(&src[k..k + w - 2 * r]) {
+                    *o += c * x;
+                }
+            }
+            for u in (0..r).chain(w - r..w) {
+                row[u] = at(u, v);
+            }
+        } else if !horizontal && v >= r && v + r < h {
+            let src = |k: usize| &img[(v + k - r) * w..(v + k - r + 1) * w];
+            for (o, &x) in row.iter_mut().zip(src(0)) {
+                *o = kernel[0] * x;
+            }
+            for (k, &c) in kernel.iter().enumerate().skip(1) {
+                for (o, &x) in row.iter_mut().zip(src(k)) {
+                    *o += c * x;
+                }
+            }
+        } else {
+            for (u, o) in row.iter_mut().enumerate() {
+                *o = at(u, v);
+            }
         }
     }
     out

@@ -230,37 +230,55 @@ pub fn hypothesis_at(
     ))
 }
 
-/// Where the free gap beside the object starts on one side, searching outwards
-/// from the segment's edge: the first run of `t + gap_margin` along a where a
-/// finger could go down at least `depth` without meeting a point.
-/// Points passed on the way (the object's own sides, creases) are the object.
-/// `(edge, reach, sign)`: where the segment ends along a, how far beyond it
-/// to look, and on which side (+1 along +a, -1 along -a).
-fn gap_start(
-    cloud: &Cloud,
-    frame: &HandleFrame,
+/// The region beside the object on one side where a free gap is sought
+/// `depth` down: from the segment's edge out to `reach` (+ a finger and its
+/// margin) along a, the finger's width along f, and from `depth` below the
+/// top to a finger length above it. `(edge, reach, sign)` as in [`gap_start`].
+fn gap_region(
     (edge, reach, sign): (f64, f64, f64),
     (top, depth): (f64, f64),
-    support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
-) -> Option<f64> {
-    let (t, l, half_w) = (
-        hand.finger_thickness,
-        hand.finger_length,
-        hand.finger_width / 2.0,
-    );
-    let need = t + config.gap_margin;
-    let bin = (frame.center.z / cloud.intrinsics.fx).max(1e-3);
-    let bins = ((reach + need) / bin).ceil() as usize + 1;
+) -> LocalBox {
+    let need = hand.finger_thickness + config.gap_margin;
     let alpha = if sign > 0.0 {
         (edge, edge + reach + need)
     } else {
         (-edge - reach - need, -edge)
     };
-    let region = LocalBox::new(alpha, (-half_w, half_w), (top - depth, top + l));
+    let half_w = hand.finger_width / 2.0;
+    LocalBox::new(
+        alpha,
+        (-half_w, half_w),
+        (top - depth, top + hand.finger_length),
+    )
+}
+
+/// Where the free gap beside the object starts on one side, searching outwards
+/// from the segment's edge: the first run of `t + gap_margin` along a where a
+/// finger could go down at least `depth` without meeting a point.
+/// Points passed on the way (the object's own sides, creases) are the object.
+/// `(edge, reach, sign)`: where the segment ends along a, how far beyond it
+/// to look, and on which side (+1 along +a, -1 along -a). `beside`: the
+/// object points of that side's region at least `depth` down (a deeper
+/// region's points: those below `depth` are passed over here).
+#[allow(clippy::too_many_arguments)]
+fn gap_start(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    beside: &[Vector3<f64>],
+    (edge, reach, sign): (f64, f64, f64),
+    (top, depth): (f64, f64),
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> Option<f64> {
+    let half_w = hand.finger_width / 2.0;
+    let need = hand.finger_thickness + config.gap_margin;
+    let bin = (frame.center.z / cloud.intrinsics.fx).max(1e-3);
+    let bins = ((reach + need) / bin).ceil() as usize + 1;
+    let region = gap_region((edge, reach, sign), (top, depth), hand, config);
     let mut occupied = vec![0usize; bins];
-    for q in object_points(cloud, frame, &region, support, config) {
+    for q in beside.iter().filter(|q| q.z >= region.lo.z) {
         let k = ((q.x.abs() - edge) / bin).max(0.0) as usize;
         occupied[k.min(bins - 1)] += 1;
     }
@@ -324,11 +342,23 @@ pub fn examine_gap(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
+    // Each side's region for the deepest try holds every shallower try's:
+    // its points are gathered once, each try takes those it reaches.
+    let reach = (hand.max_opening - width).max(0.0);
+    let beside = [1.0, -1.0].map(|sign| {
+        let region = gap_region(
+            (width / 2.0, reach, sign),
+            (top, hand.finger_length),
+            hand,
+            config,
+        );
+        object_points(cloud, &frame, &region, support, config)
+    });
     let at = |depth: f64| {
         examine_gap_at(
             cloud,
             segment,
-            frame,
+            (frame, &beside),
             width,
             (top, depth),
             support,
@@ -362,7 +392,7 @@ pub fn examine_gap(
 fn examine_gap_at(
     cloud: &Cloud,
     segment: u32,
-    frame: HandleFrame,
+    (frame, beside): (HandleFrame, &[Vec<Vector3<f64>>; 2]),
     width: f64,
     (top, depth): (f64, f64),
     support: Option<&Support>,
@@ -371,13 +401,13 @@ fn examine_gap_at(
 ) -> GapHypothesis {
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
-    let starts = [1.0, -1.0].map(|sign| {
+    let starts = [0, 1].map(|side| {
         gap_start(
             cloud,
             &frame,
-            (width / 2.0, reach, sign),
+            &beside[side],
+            (width / 2.0, reach, [1.0, -1.0][side]),
             (top, depth),
-            support,
             hand,
             config,
         )

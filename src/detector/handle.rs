@@ -112,18 +112,29 @@ pub fn unseen_fraction(
     let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
     let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
     let at = |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
-    let (mut hidden, mut total) = (0usize, 0usize);
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for m in 0..n[2] {
-                let p = frame.to_camera(Vector3::new(at(0, i), at(1, j), at(2, m)));
-                total += 1;
+    // The terms of `to_camera` per grid line, summed in its order (the same
+    // point to the bit as `to_camera` of the grid point).
+    let along_a: Vec<Vector3<f64>> = (0..n[0])
+        .map(|i| frame.center + frame.closing * at(0, i))
+        .collect();
+    let along_f: Vec<Vector3<f64>> = (0..n[1]).map(|j| frame.finger * at(1, j)).collect();
+    let along_n: Vec<Vector3<f64>> = (0..n[2]).map(|m| frame.normal * at(2, m)).collect();
+    let k = &cloud.intrinsics;
+    let (w, h) = (cloud.width as f64, cloud.height as f64);
+    let mut hidden = 0usize;
+    for a in &along_a {
+        for f in &along_f {
+            let af = a + f;
+            for nu in &along_n {
+                let p = af + nu;
                 if p.z <= 1e-3 {
                     continue;
                 }
-                let [u, v] = cloud.intrinsics.pixel(&p);
-                let (u, v) = (u.round(), v.round());
-                if u < 0.0 || v < 0.0 || u >= cloud.width as f64 || v >= cloud.height as f64 {
+                let (u, v) = (
+                    (k.fx * p.x / p.z + k.cx).round(),
+                    (k.fy * p.y / p.z + k.cy).round(),
+                );
+                if u < 0.0 || v < 0.0 || u >= w || v >= h {
                     continue;
                 }
                 let z = cloud.points[v as usize * cloud.width + u as usize].z as f64;
@@ -133,7 +144,7 @@ pub fn unseen_fraction(
             }
         }
     }
-    hidden as f64 / total.max(1) as f64
+    hidden as f64 / (n[0] * n[1] * n[2]) as f64
 }
 
 /// Local coordinates of every cloud point inside a box.
