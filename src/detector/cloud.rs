@@ -20,9 +20,67 @@ pub struct Cloud {
     pub normals: Vec<Vector3<f32>>,
     /// lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local scatter; NaN where undefined.
     pub curvature: Vec<f32>,
+    /// The depth range of each short run of every row, for box queries.
+    pub runs: DepthRuns,
+}
+
+/// Pixels in a run of [`DepthRuns`].
+pub const RUN: usize = 16;
+
+/// Per run of [`RUN`] pixels of a row (row v's run r: pixels [r RUN, (r + 1) RUN)),
+/// the nearest and farthest reading's depth z (m); (inf, -inf) where the
+/// run has none. A box query skips the runs whose depths the box cannot reach.
+#[derive(Clone, Debug, Default)]
+pub struct DepthRuns {
+    per_row: usize,
+    range: Vec<(f32, f32)>,
+}
+
+impl DepthRuns {
+    pub fn new(points: &[Vector3<f32>], width: usize) -> DepthRuns {
+        let per_row = width.div_ceil(RUN);
+        let range = points
+            .chunks(width.max(1))
+            .flat_map(|row| {
+                row.chunks(RUN).map(|run| {
+                    run.iter()
+                        .map(|p| p.z)
+                        .filter(|z| z.is_finite())
+                        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), z| {
+                            (lo.min(z), hi.max(z))
+                        })
+                })
+            })
+            .collect();
+        DepthRuns { per_row, range }
+    }
+
+    /// The depth range of run `run` of row `v`.
+    pub fn at(&self, v: usize, run: usize) -> (f32, f32) {
+        self.range[v * self.per_row + run]
+    }
 }
 
 impl Cloud {
+    /// A cloud of these points, normals and curvatures (row-major, `width` a row).
+    pub fn new(
+        (width, height): (usize, usize),
+        intrinsics: Intrinsics,
+        points: Vec<Vector3<f32>>,
+        normals: Vec<Vector3<f32>>,
+        curvature: Vec<f32>,
+    ) -> Cloud {
+        Cloud {
+            width,
+            height,
+            intrinsics,
+            runs: DepthRuns::new(&points, width),
+            points,
+            normals,
+            curvature,
+        }
+    }
+
     pub fn is_valid(&self, i: usize) -> bool {
         self.points[i].z.is_finite()
     }
@@ -303,14 +361,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     } else {
         band(0, &mut normals, &mut curvature);
     }
-    Cloud {
-        width: w,
-        height: h,
-        intrinsics: *k,
-        points,
-        normals,
-        curvature,
-    }
+    Cloud::new((w, h), *k, points, normals, curvature)
 }
 
 /// The points as three coordinate arrays (NaN where there is no reading),

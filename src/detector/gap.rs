@@ -14,7 +14,7 @@
 
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
-use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_fraction};
+use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_exceeds, unseen_fraction};
 use super::segments::Segment;
 use super::support::{Support, structure};
 use crate::gripper::GripperModel;
@@ -294,7 +294,13 @@ fn gap_start(
             (-a - bin, -a)
         };
         let b = LocalBox::new(column, (-half_w, half_w), (top - depth, top));
-        unseen_fraction(cloud, frame, &b, 0.005, config.unseen_margin) > config.max_unseen_fraction
+        unseen_exceeds(
+            cloud,
+            frame,
+            &b,
+            (0.005, config.unseen_margin),
+            config.max_unseen_fraction,
+        )
     };
     let mut hidden: Vec<Option<bool>> = vec![None; bins];
     let run = (need / bin).ceil() as usize;
@@ -354,11 +360,12 @@ pub fn examine_gap(
         );
         object_points(cloud, &frame, &region, support, config)
     });
-    let at = |depth: f64| {
+    let mut at_gaps = None;
+    let mut at = |depth: f64| {
         examine_gap_at(
             cloud,
             segment,
-            (frame, &beside),
+            (frame, &beside, &mut at_gaps),
             width,
             (top, depth),
             support,
@@ -386,13 +393,23 @@ pub fn examine_gap(
     }
 }
 
+/// What the tries of one hypothesis that find the same free gaps share:
+/// the finger slabs' findings and the required depth, which depend on the
+/// gaps and not on how deep the try sought them.
+struct AtGaps {
+    /// Where the free gaps start (+a, -a), m from the centre before it moved between them.
+    gaps: (f64, f64),
+    slabs: (f64, [usize; 2]),
+    required_depth: f64,
+}
+
 /// Criterion 1 with the free gaps sought `depth` down: a free gap of at least
 /// t (+ margin) on both sides, the object between them no wider than d.
 #[allow(clippy::too_many_arguments)]
 fn examine_gap_at(
     cloud: &Cloud,
     segment: u32,
-    (frame, beside): (HandleFrame, &[Vec<Vector3<f64>>; 2]),
+    (frame, beside, at_gaps): (HandleFrame, &[Vec<Vector3<f64>>; 2], &mut Option<AtGaps>),
     width: f64,
     (top, depth): (f64, f64),
     support: Option<&Support>,
@@ -422,11 +439,18 @@ fn examine_gap_at(
     };
     let span = plus + minus;
     let inner = span / 2.0;
-    let (free_depth, blocked_points) =
-        finger_slabs(cloud, &frame, (inner, top), support, hand, config);
+    let shared = match at_gaps.take() {
+        Some(s) if s.gaps == (plus, minus) => s,
+        _ => AtGaps {
+            gaps: (plus, minus),
+            slabs: finger_slabs(cloud, &frame, (inner, top), support, hand, config),
+            required_depth: required_depth(cloud, &frame, inner, top, support, hand, config),
+        },
+    };
+    let ((free_depth, blocked_points), mut required_depth) = (shared.slabs, shared.required_depth);
+    *at_gaps = Some(shared);
     // This try's grasp goes no deeper than it was asked to (a deeper try came first).
     let grasp_depth = free_depth.min(depth);
-    let mut required_depth = required_depth(cloud, &frame, inner, top, support, hand, config);
     let grasp_depth = match support {
         Some(sp) => {
             let d = support_limited_depth(sp, &frame, (inner, top), grasp_depth, hand, config);

@@ -1,6 +1,6 @@
 //! The handle's local frame and the box queries every criterion is built on.
 
-use super::cloud::Cloud;
+use super::cloud::{Cloud, RUN};
 use nalgebra::Vector3;
 
 /// h = (c, f, n, a): a handle's centre and axes, in the camera frame.
@@ -109,42 +109,106 @@ pub fn unseen_fraction(
     step: f64,
     margin: f64,
 ) -> f64 {
-    let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
-    let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
-    let at = |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
-    // The terms of `to_camera` per grid line, summed in its order (the same
-    // point to the bit as `to_camera` of the grid point).
-    let along_a: Vec<Vector3<f64>> = (0..n[0])
-        .map(|i| frame.center + frame.closing * at(0, i))
-        .collect();
-    let along_f: Vec<Vector3<f64>> = (0..n[1]).map(|j| frame.finger * at(1, j)).collect();
-    let along_n: Vec<Vector3<f64>> = (0..n[2]).map(|m| frame.normal * at(2, m)).collect();
-    let k = &cloud.intrinsics;
-    let (w, h) = (cloud.width as f64, cloud.height as f64);
-    let mut hidden = 0usize;
-    for a in &along_a {
-        for f in &along_f {
-            let af = a + f;
-            for nu in &along_n {
-                let p = af + nu;
-                if p.z <= 1e-3 {
-                    continue;
-                }
-                let (u, v) = (
-                    (k.fx * p.x / p.z + k.cx).round(),
-                    (k.fy * p.y / p.z + k.cy).round(),
-                );
-                if u < 0.0 || v < 0.0 || u >= w || v >= h {
-                    continue;
-                }
-                let z = cloud.points[v as usize * cloud.width + u as usize].z as f64;
-                if z.is_finite() && p.z > z + margin {
-                    hidden += 1;
-                }
-            }
+    let grid = SampleGrid::new(frame, b, step);
+    let hidden = grid
+        .points()
+        .filter(|p| is_unseen(cloud, p, margin))
+        .count();
+    hidden as f64 / grid.len() as f64
+}
+
+/// Whether [`unseen_fraction`] exceeds `share`, sampling only until the
+/// answer is certain (the same verdict as comparing the whole fraction).
+pub fn unseen_exceeds(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+    (step, margin): (f64, f64),
+    share: f64,
+) -> bool {
+    let grid = SampleGrid::new(frame, b, step);
+    let total = grid.len();
+    let exceeds = |hidden: usize| hidden as f64 / total as f64 > share;
+    let (mut hidden, mut left) = (0usize, total);
+    for p in grid.points() {
+        left -= 1;
+        hidden += usize::from(is_unseen(cloud, &p, margin));
+        if exceeds(hidden) {
+            return true;
+        }
+        if !exceeds(hidden + left) {
+            return false;
         }
     }
-    hidden as f64 / (n[0] * n[1] * n[2]) as f64
+    exceeds(hidden)
+}
+
+/// The cell centres of a grid of about `step` m over a box, in camera
+/// coordinates: `to_camera`'s terms per grid line, summed in its order (the
+/// same point to the bit as `to_camera` of the cell's local centre).
+struct SampleGrid {
+    along_a: Vec<Vector3<f64>>,
+    along_f: Vec<Vector3<f64>>,
+    along_n: Vec<Vector3<f64>>,
+}
+
+impl SampleGrid {
+    fn new(frame: &HandleFrame, b: &LocalBox, step: f64) -> SampleGrid {
+        let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
+        let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
+        let at =
+            |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
+        SampleGrid {
+            along_a: (0..n[0])
+                .map(|i| frame.center + frame.closing * at(0, i))
+                .collect(),
+            along_f: (0..n[1]).map(|j| frame.finger * at(1, j)).collect(),
+            along_n: (0..n[2]).map(|m| frame.normal * at(2, m)).collect(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.along_a.len() * self.along_f.len() * self.along_n.len()
+    }
+
+    fn points(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
+        self.along_a.iter().flat_map(move |a| {
+            self.along_f.iter().flat_map(move |f| {
+                let af = a + f;
+                self.along_n.iter().map(move |nu| af + nu)
+            })
+        })
+    }
+}
+
+/// Whether a camera-frame point lies more than `margin` m behind the reading
+/// at its pixel (nearest pixel centre); not where it is outside the image,
+/// has no reading, or is at or behind the camera.
+fn is_unseen(cloud: &Cloud, p: &Vector3<f64>, margin: f64) -> bool {
+    if p.z <= 1e-3 {
+        return false;
+    }
+    let k = &cloud.intrinsics;
+    let (Some(u), Some(v)) = (
+        nearest_index(k.fx * p.x / p.z + k.cx, cloud.width),
+        nearest_index(k.fy * p.y / p.z + k.cy, cloud.height),
+    ) else {
+        return false;
+    };
+    let z = cloud.points[v * cloud.width + u].z as f64;
+    z.is_finite() && p.z > z + margin
+}
+
+/// `x.round()` (halves away from zero) as an index below `n`, None outside
+/// [0, n): computed by truncation, whose remainder is exact, because
+/// `round` is a library call on this target and this is the hot loop.
+#[inline]
+fn nearest_index(x: f64, n: usize) -> Option<usize> {
+    if !(x > -0.5 && x < n as f64 - 0.5) {
+        return None;
+    }
+    let t = x as usize; // towards zero: 0 for x in (-0.5, 0)
+    Some(if x - t as f64 >= 0.5 { t + 1 } else { t })
 }
 
 /// Local coordinates of every cloud point inside a box.
@@ -172,18 +236,32 @@ pub fn pixels_in_box(
     ]);
     let d = rows * frame.center;
     let b_step = rows * Vector3::new(1.0 / k.fx, 0.0, 0.0);
+    // A point in the box lies between its nearest and farthest corner's
+    // depth (the margin covers the rounding of the local coordinates).
+    let (z_lo, z_hi) = b
+        .corners()
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), c| {
+            let z = frame.to_camera(*c).z;
+            (lo.min(z), hi.max(z))
+        });
+    let (z_lo, z_hi) = (z_lo - 1e-6, z_hi + 1e-6);
     let mut inside = Vec::new();
     for v in v0..v1 {
         let a0 = rows * Vector3::new((u0 as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
-        for (j, p) in cloud.points[v * cloud.width + u0..v * cloud.width + u1]
-            .iter()
-            .enumerate()
-        {
-            let z = p.z as f64;
-            if z.is_finite() {
-                let q = (a0 + b_step * j as f64) * z - d;
-                if b.contains(&q) {
-                    inside.push((v * cloud.width + u0 + j, q));
+        let row = v * cloud.width;
+        for run in u0 / RUN..u1.div_ceil(RUN) {
+            let (near, far) = cloud.runs.at(v, run);
+            if (far as f64) < z_lo || (near as f64) > z_hi {
+                continue;
+            }
+            for u in (run * RUN).max(u0)..((run + 1) * RUN).min(u1) {
+                let z = cloud.points[row + u].z as f64;
+                if z.is_finite() {
+                    let q = (a0 + b_step * (u - u0) as f64) * z - d;
+                    if b.contains(&q) {
+                        inside.push((row + u, q));
+                    }
                 }
             }
         }

@@ -131,14 +131,13 @@ mod tests {
                 )
             })
             .collect();
-        Cloud {
-            width: w,
-            height: h,
-            intrinsics: k,
+        Cloud::new(
+            (w, h),
+            k,
             points,
-            normals: vec![Vector3::repeat(f32::NAN); w * h],
-            curvature: vec![f32::NAN; w * h],
-        }
+            vec![Vector3::repeat(f32::NAN); w * h],
+            vec![f32::NAN; w * h],
+        )
     }
 
     /// Depth at column `u`: a 30 mm wide bar 0.6 m from the camera, facing
