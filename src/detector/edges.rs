@@ -61,7 +61,7 @@ pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
                 continue;
             }
             let mut f = 0u8;
-            for j in crate::geometry::neighbours4(i, w, h) {
+            for j in crate::geometry::neighbours4_at(u, v, w, h) {
                 let zj = cloud.points[j].z;
                 if !zj.is_finite() {
                     f |= depth_edge::NAN_BOUNDARY;
@@ -100,9 +100,7 @@ pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) 
             if mag[i] < low {
                 continue; // no edge: its direction is never read
             }
-            // Quantise the gradient direction to 0, 45, 90, 135 degrees.
-            let angle = gy.atan2(gx).to_degrees().rem_euclid(180.0);
-            dir[i] = ((angle + 22.5) / 45.0) as u8 % 4;
+            dir[i] = gradient_sector(gx, gy);
         }
     }
     let mut strong = vec![0u8; w * h]; // 0 none, 1 weak, 2 strong
@@ -146,6 +144,24 @@ pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) 
         }
     }
     edges
+}
+
+/// The gradient's direction quantised to 0, 45, 90 or 135 degrees (0..4,
+/// the nearest; y down the image), by comparing |gy| with tan(22.5) |gx| and
+/// tan(67.5) |gx| instead of taking its angle.
+fn gradient_sector(gx: f32, gy: f32) -> u8 {
+    const TAN_22_5: f32 = std::f32::consts::SQRT_2 - 1.0;
+    const TAN_67_5: f32 = std::f32::consts::SQRT_2 + 1.0;
+    let (ax, ay) = (gx.abs(), gy.abs());
+    if ay < TAN_22_5 * ax || ay == 0.0 {
+        0
+    } else if ay >= TAN_67_5 * ax {
+        2
+    } else if (gx > 0.0) == (gy > 0.0) {
+        1
+    } else {
+        3
+    }
 }
 
 fn gaussian_blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
@@ -219,6 +235,22 @@ fn convolve(img: &[f32], w: usize, h: usize, kernel: &[f32], horizontal: bool) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_gradient_sector_is_the_nearest_of_four_directions() {
+        // Every direction in 1-degree steps, off the sector boundaries.
+        for tenth in (0..3600).filter(|t| (t - 225) % 450 != 0) {
+            let angle = (tenth as f32 / 10.0).to_radians();
+            let (gx, gy) = (100.0 * angle.cos(), 100.0 * angle.sin());
+            let nearest = ((tenth as f32 / 10.0 + 22.5) / 45.0) as u8 % 4;
+            assert_eq!(
+                gradient_sector(gx, gy),
+                nearest,
+                "{} deg",
+                tenth as f32 / 10.0
+            );
+        }
+    }
 
     #[test]
     fn canny_finds_a_step_and_nothing_in_flat_areas() {

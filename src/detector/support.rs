@@ -94,19 +94,29 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
                 || !piece.pixels.is_empty()
                     && segments.iter().zip(&cells).any(|(wall, grid)| {
                         let Some(grid) = grid else { return false };
-                        let on_plane = piece
-                            .pixels
-                            .iter()
-                            .filter(|i| {
-                                (point(i) - wall.centroid).dot(&wall.normal).abs()
-                                    < config.support_distance
-                            })
-                            .count();
-                        on_plane as f64 >= 0.8 * piece.pixels.len() as f64
+                        let is_on = |i: &u32| {
+                            (point(i) - wall.centroid).dot(&wall.normal).abs()
+                                < config.support_distance
+                        };
+                        mostly(&piece.pixels, is_on)
                             && piece.boundary.iter().any(|i| near(grid, point(i)))
                     })
         })
         .collect()
+}
+
+/// Whether at least 80 % of `items` pass `test`, stopping as soon as the
+/// answer is certain.
+fn mostly<T>(items: &[T], test: impl Fn(&T) -> bool) -> bool {
+    let enough = |n: usize| n as f64 >= 0.8 * items.len() as f64;
+    let mut passed = 0;
+    for (k, item) in items.iter().enumerate() {
+        passed += usize::from(test(item));
+        if !enough(passed + items.len() - k - 1) {
+            return false;
+        }
+    }
+    enough(passed)
 }
 
 /// SplitMix64 as a stream: the seeded, portable draws of the RANSAC samples.
@@ -174,9 +184,13 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
         let mut inliers = 0usize;
         for start in (0..pts.len()).step_by(RANSAC_BLOCK) {
             let end = (start + RANSAC_BLOCK).min(pts.len());
-            inliers += (start..end)
-                .filter(|&i| (n.x * xs[i] + n.y * ys[i] + n.z * zs[i] + d).abs() < tol)
-                .count();
+            // A sum of 0s and 1s, not a filter: a loop the compiler vectorises.
+            inliers += (xs[start..end]
+                .iter()
+                .zip(&ys[start..end])
+                .zip(&zs[start..end]))
+            .map(|((x, y), z)| usize::from((n.x * x + n.y * y + n.z * z + d).abs() < tol))
+            .sum::<usize>();
             if inliers + (pts.len() - end) < to_beat {
                 break;
             }
