@@ -237,6 +237,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_blur_sums_each_pixel_as_the_definition_does() {
+        // Border and interior, and images narrower and shorter than the kernel.
+        for (w, h) in [(37, 23), (5, 4), (1, 9)] {
+            let img: Vec<f32> = (0..w * h)
+                .map(|i| ((i * 7919 % 255) as f32 * 0.37).sin() * 100.0 + 120.0)
+                .collect();
+            let kernel = [0.05f32, 0.1, 0.2, 0.3, 0.2, 0.1, 0.05];
+            for horizontal in [true, false] {
+                let out = convolve(&img, w, h, &kernel, horizontal);
+                for v in 0..h {
+                    for u in 0..w {
+                        let mut sum = 0.0f32;
+                        for (k, c) in kernel.iter().enumerate() {
+                            let d = k as isize - 3;
+                            let (x, y) = if horizontal {
+                                ((u as isize + d).clamp(0, w as isize - 1) as usize, v)
+                            } else {
+                                (u, (v as isize + d).clamp(0, h as isize - 1) as usize)
+                            };
+                            sum += c * img[y * w + x];
+                        }
+                        assert_eq!(out[v * w + u].to_bits(), sum.to_bits(), "({u}, {v})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_gradient_sector_is_the_nearest_of_four_directions() {
         // Every direction in 1-degree steps, off the sector boundaries.
         for tenth in (0..3600).filter(|t| (t - 225) % 450 != 0) {

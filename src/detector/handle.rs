@@ -268,3 +268,157 @@ pub fn pixels_in_box(
     }
     inside
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensor::Intrinsics;
+
+    /// A 320 x 240 cloud: a tilted table 0.7 m away, a box top 0.55 m away,
+    /// a hole, and a step seen across a shadow.
+    fn cloud() -> Cloud {
+        let k = Intrinsics::from_fovy(45.0, 320, 240);
+        let (w, h) = (320usize, 240usize);
+        let points = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                let z = match (u, v) {
+                    (100..160, 80..150) => 0.55,
+                    (160..163, 80..150) | (250..270, 20..40) => f64::NAN,
+                    _ => 0.7 + 0.0004 * v as f64,
+                };
+                Vector3::new(
+                    ((u as f64 - k.cx) / k.fx * z) as f32,
+                    ((v as f64 - k.cy) / k.fy * z) as f32,
+                    z as f32,
+                )
+            })
+            .collect();
+        Cloud::new(
+            (w, h),
+            k,
+            points,
+            vec![Vector3::repeat(f32::NAN); w * h],
+            vec![f32::NAN; w * h],
+        )
+    }
+
+    /// Handle frames looking down at the scene from several tilts.
+    fn frames() -> Vec<HandleFrame> {
+        [0.0f64, 0.3, -0.5, 1.2]
+            .iter()
+            .map(|&tilt| {
+                let normal = Vector3::new(tilt.sin() * 0.6, tilt.sin() * 0.8, -tilt.cos());
+                let closing = normal.cross(&Vector3::new(0.3, -1.0, 0.2)).normalize();
+                HandleFrame {
+                    center: Vector3::new(-0.01, 0.005, 0.56),
+                    closing,
+                    finger: normal.cross(&closing),
+                    normal,
+                }
+            })
+            .collect()
+    }
+
+    fn boxes() -> Vec<LocalBox> {
+        vec![
+            LocalBox::new((0.02, 0.04), (-0.01, 0.01), (-0.05, 0.05)),
+            LocalBox::new((-0.1, 0.1), (-0.03, 0.03), (0.0, 0.065)),
+            LocalBox::new((-0.2, 0.2), (-0.2, 0.2), (-0.3, 0.01)),
+            LocalBox::new((-0.005, 0.005), (-0.005, 0.005), (-0.2, -0.1)),
+        ]
+    }
+
+    #[test]
+    fn a_box_query_finds_the_points_a_scan_of_every_pixel_finds() {
+        let cloud = cloud();
+        let mut found_any = false;
+        for frame in frames() {
+            for b in boxes() {
+                let found = pixels_in_box(&cloud, &frame, &b);
+                found_any |= !found.is_empty();
+                let order: Vec<usize> = found.iter().map(|&(i, _)| i).collect();
+                assert!(order.windows(2).all(|w| w[0] < w[1]), "not in pixel order");
+                let eps = 1e-9;
+                let shrunk = LocalBox {
+                    lo: b.lo.add_scalar(eps),
+                    hi: b.hi.add_scalar(-eps),
+                };
+                for (i, p) in cloud.points.iter().enumerate() {
+                    if !p.z.is_finite() {
+                        continue;
+                    }
+                    let q = frame.local(p.cast::<f64>());
+                    if shrunk.contains(&q) {
+                        assert!(order.binary_search(&i).is_ok(), "pixel {i} missed");
+                    }
+                }
+                let grown = LocalBox {
+                    lo: b.lo.add_scalar(-eps),
+                    hi: b.hi.add_scalar(eps),
+                };
+                for (i, q) in &found {
+                    assert!(grown.contains(q), "pixel {i} outside the box");
+                    let p = cloud.points[*i].cast::<f64>();
+                    assert!((frame.local(p) - q).norm() < 1e-6, "pixel {i}: {q}");
+                }
+            }
+        }
+        assert!(found_any);
+    }
+
+    #[test]
+    fn the_unseen_test_stops_with_the_verdict_of_the_whole_fraction() {
+        let cloud = cloud();
+        let mut shares_seen = Vec::new();
+        for frame in frames() {
+            for b in boxes() {
+                let fraction = unseen_fraction(&cloud, &frame, &b, 0.005, 0.01);
+                shares_seen.push(fraction);
+                for share in [0.0, 0.1, 0.25, fraction, 0.5, 0.99] {
+                    assert_eq!(
+                        unseen_exceeds(&cloud, &frame, &b, (0.005, 0.01), share),
+                        fraction > share,
+                        "fraction {fraction}, share {share}"
+                    );
+                }
+            }
+        }
+        // Both verdicts occur.
+        assert!(shares_seen.iter().any(|&f| f > 0.25));
+        assert!(shares_seen.iter().any(|&f| f <= 0.25));
+    }
+
+    #[test]
+    fn the_nearest_index_rounds_halves_away_from_zero_as_round_does() {
+        let n = 640;
+        let reference = |x: f64| {
+            let r = x.round();
+            (r >= 0.0 && r < n as f64).then_some(r as usize)
+        };
+        let tricky = [
+            -1.0,
+            -0.5,
+            -0.49999999999999994,
+            -0.0,
+            0.0,
+            0.49999999999999994,
+            0.5,
+            1.5,
+            2.5,
+            638.5,
+            639.0,
+            639.4999999999999,
+            639.5,
+            1e300,
+            -1e300,
+            f64::NAN,
+        ];
+        for x in tricky
+            .into_iter()
+            .chain((0..20000).map(|k| -3.0 + k as f64 * 0.0323))
+        {
+            assert_eq!(nearest_index(x, n), reference(x), "{x}");
+        }
+    }
+}
