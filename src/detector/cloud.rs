@@ -30,7 +30,7 @@ pub const RUN: usize = 16;
 /// Per run of [`RUN`] pixels of a row (row v's run r: pixels [r RUN, (r + 1) RUN)),
 /// the nearest and farthest reading's depth z (m); (inf, -inf) where the
 /// run has none. A box query skips the runs whose depths the box cannot reach.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct DepthRuns {
     per_row: usize,
     range: Vec<(f32, f32)>,
@@ -62,6 +62,26 @@ impl DepthRuns {
 }
 
 impl Cloud {
+    /// A cloud with depth `depth(u, v)` (m; NaN: no reading) at each pixel
+    /// and no normals: the box queries' input in tests.
+    #[cfg(test)]
+    pub(crate) fn of_depths(k: Intrinsics, depth: impl Fn(usize, usize) -> f64) -> Cloud {
+        let (w, h) = (k.width as usize, k.height as usize);
+        let points = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                let z = depth(u, v);
+                Vector3::new(
+                    ((u as f64 - k.cx) / k.fx * z) as f32,
+                    ((v as f64 - k.cy) / k.fy * z) as f32,
+                    z as f32,
+                )
+            })
+            .collect();
+        let none = vec![Vector3::repeat(f32::NAN); w * h];
+        Cloud::new((w, h), k, points, none, vec![f32::NAN; w * h])
+    }
+
     /// A cloud of these points, normals and curvatures (row-major, `width` a row).
     pub fn new(
         (width, height): (usize, usize),

@@ -277,30 +277,11 @@ mod tests {
     /// A 320 x 240 cloud: a tilted table 0.7 m away, a box top 0.55 m away,
     /// a hole, and a step seen across a shadow.
     fn cloud() -> Cloud {
-        let k = Intrinsics::from_fovy(45.0, 320, 240);
-        let (w, h) = (320usize, 240usize);
-        let points = (0..w * h)
-            .map(|i| {
-                let (u, v) = (i % w, i / w);
-                let z = match (u, v) {
-                    (100..160, 80..150) => 0.55,
-                    (160..163, 80..150) | (250..270, 20..40) => f64::NAN,
-                    _ => 0.7 + 0.0004 * v as f64,
-                };
-                Vector3::new(
-                    ((u as f64 - k.cx) / k.fx * z) as f32,
-                    ((v as f64 - k.cy) / k.fy * z) as f32,
-                    z as f32,
-                )
-            })
-            .collect();
-        Cloud::new(
-            (w, h),
-            k,
-            points,
-            vec![Vector3::repeat(f32::NAN); w * h],
-            vec![f32::NAN; w * h],
-        )
+        Cloud::of_depths(Intrinsics::from_fovy(45.0, 320, 240), |u, v| match (u, v) {
+            (100..160, 80..150) => 0.55,
+            (160..163, 80..150) | (250..270, 20..40) => f64::NAN,
+            _ => 0.7 + 0.0004 * v as f64,
+        })
     }
 
     /// Handle frames looking down at the scene from several tilts.

@@ -119,25 +119,7 @@ mod tests {
 
     /// An organized cloud whose depth at each pixel is `depth(u, v)`.
     fn cloud(depth: impl Fn(usize, usize) -> f64) -> Cloud {
-        let k = Intrinsics::from_fovy(45.0, 640, 480);
-        let (w, h) = (640usize, 480usize);
-        let points = (0..w * h)
-            .map(|i| {
-                let (u, v, z) = (i % w, i / w, depth(i % w, i / w));
-                Vector3::new(
-                    ((u as f64 - k.cx) / k.fx * z) as f32,
-                    ((v as f64 - k.cy) / k.fy * z) as f32,
-                    z as f32,
-                )
-            })
-            .collect();
-        Cloud::new(
-            (w, h),
-            k,
-            points,
-            vec![Vector3::repeat(f32::NAN); w * h],
-            vec![f32::NAN; w * h],
-        )
+        Cloud::of_depths(Intrinsics::from_fovy(45.0, 640, 480), depth)
     }
 
     /// Depth at column `u`: a 30 mm wide bar 0.6 m from the camera, facing
