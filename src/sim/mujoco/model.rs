@@ -198,14 +198,11 @@ impl Model {
 
     /// Sets the simulation time step (s) of `Data` stepped afterwards.
     pub fn set_timestep(&mut self, timestep: f64) -> Result<()> {
-        if !(timestep.is_finite() && timestep > 0.0) {
-            return Err(Error::Usage(format!(
-                "time step {timestep} s must be a positive number"
-            )));
-        }
-        // SAFETY: `&mut self` proves no `Data` borrows the model; a plain double.
-        unsafe { self.raw.as_mut().opt.timestep = timestep };
-        Ok(())
+        self.set_positive_option(
+            timestep,
+            |o| &mut o.timestep,
+            || format!("time step {timestep} s"),
+        )
     }
 
     /// The ratio of frictional to normal constraint impedance (elliptic cones).
@@ -216,13 +213,28 @@ impl Model {
     /// Sets the impedance ratio of `Data` stepped afterwards: above 1 the
     /// friction is stiffer than the normal force's constraint.
     pub fn set_impratio(&mut self, impratio: f64) -> Result<()> {
-        if !(impratio.is_finite() && impratio > 0.0) {
+        self.set_positive_option(
+            impratio,
+            |o| &mut o.impratio,
+            || format!("impratio {impratio}"),
+        )
+    }
+
+    /// Sets one positive `mjOption` number; `what` names the value in the error.
+    fn set_positive_option(
+        &mut self,
+        value: f64,
+        field: fn(&mut ffi::mjOption) -> &mut f64,
+        what: impl FnOnce() -> String,
+    ) -> Result<()> {
+        if !(value.is_finite() && value > 0.0) {
             return Err(Error::Usage(format!(
-                "impratio {impratio} must be a positive number"
+                "{} must be a positive number",
+                what()
             )));
         }
-        // SAFETY: as `set_timestep`.
-        unsafe { self.raw.as_mut().opt.impratio = impratio };
+        // SAFETY: `&mut self` proves no `Data` borrows the model; a plain double.
+        *field(unsafe { &mut self.raw.as_mut().opt }) = value;
         Ok(())
     }
 
