@@ -1,5 +1,8 @@
-//! Scene generation with settling: a 5-object and a 15-object pile (drop box,
-//! settle, box removed, settle again), single-threaded.
+//! Scene generation with settling: 5-object and 15-object piles (drop box,
+//! settle, box removed, settle again), single-threaded, each of 20 scenes in
+//! turn: piles differ several-fold in how long they take to come to rest,
+//! so the mean over 20 is what `benches/reference/pybullet_trial.py`'s mean
+//! over its seeds compares with.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Suite, generate::generate};
@@ -11,7 +14,7 @@ fn pile(n: usize) -> Suite {
 seed = 3
 [[groups]]
 mode = "pile"
-scenes = 4
+scenes = 20
 objects = {n}
 object_set = ["paper", "primitives"]"#
     ))

@@ -9,7 +9,8 @@ the object nearest the middle: the hand 5 cm above the grasp, down to it at
 0.1 m/s in 2 mm steps (stopping at a contact), the fingers closed for 0.5 s,
 then up 10 cm at 0.1 m/s; success when a finger touches something and the
 fingers are not shut. Prints one JSON line: the medians of wall time and
-simulated time for the settle and the trial, and the outcomes.
+simulated time for the settle and the trial, the means of wall time, and
+the outcomes.
 
 usage: python3 pybullet_trial.py [SEEDS]   (pip install pybullet==3.2.7)
 """
@@ -156,13 +157,15 @@ def main(seeds):
         rows.append((settle_ms, settle_s, trial_ms, trial_s, success))
         pb.disconnect(c)
     med = lambda k: float(np.median([r[k] for r in rows]))
+    mean = lambda k: float(np.mean([r[k] for r in rows]))
     print(json.dumps({
-        "seeds": seeds, "settle_ms": med(0), "settle_simulated_s": med(1),
-        "trial_ms": med(2), "trial_simulated_s": med(3),
+        "seeds": seeds, "settle_ms": med(0), "settle_ms_mean": mean(0),
+        "settle_simulated_s": med(1), "trial_ms": med(2), "trial_ms_mean": mean(2),
+        "trial_simulated_s": med(3),
         "successes": int(sum(r[4] for r in rows)),
         "pybullet": pb.getAPIVersion(),
     }))
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 10)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20)
