@@ -96,7 +96,7 @@ pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) 
             let gx = p(1, -1) + 2.0 * p(1, 0) + p(1, 1) - p(-1, -1) - 2.0 * p(-1, 0) - p(-1, 1);
             let gy = p(-1, 1) + 2.0 * p(0, 1) + p(1, 1) - p(-1, -1) - 2.0 * p(0, -1) - p(1, -1);
             let i = v * w + u;
-            mag[i] = gx.hypot(gy);
+            mag[i] = gradient_magnitude(gx, gy);
             if mag[i] < low {
                 continue; // no edge: its direction is never read
             }
@@ -144,6 +144,14 @@ pub fn canny(grey: &[f32], w: usize, h: usize, sigma: f32, low: f32, high: f32) 
         }
     }
     edges
+}
+
+/// sqrt(gx^2 + gy^2) of finite components, summed in f64 (where the squares
+/// of f32s are exact) and rounded once to f32: how glibc's `hypotf` computes
+/// it, inlined where its call cost as much as the rest of the gradient.
+fn gradient_magnitude(gx: f32, gy: f32) -> f32 {
+    let (x, y) = (gx as f64, gy as f64);
+    (x * x + y * y).sqrt() as f32
 }
 
 /// The gradient's direction quantised to 0, 45, 90 or 135 degrees (0..4,
@@ -263,6 +271,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_gradient_magnitude_equals_the_library_hypot() {
+        // Gradients of images of 0-255 (Sobel: up to 4 x 255 a component),
+        // and small ones; bit for bit, so no edge moves.
+        use crate::geometry::uniform;
+        use rand_chacha::{ChaCha8Rng, rand_core::SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        for k in 0..200_000 {
+            let scale = [1e-3, 1.0, 255.0, 1020.0][k % 4];
+            let mut draw = || (scale * (2.0 * uniform(&mut rng) - 1.0)) as f32;
+            let (gx, gy) = (draw(), draw());
+            let m = gradient_magnitude(gx, gy);
+            assert_eq!(m.to_bits(), gx.hypot(gy).to_bits(), "({gx}, {gy})");
+        }
+        assert_eq!(gradient_magnitude(3.0, -4.0), 5.0);
+        assert_eq!(gradient_magnitude(0.0, 0.0), 0.0);
     }
 
     #[test]
