@@ -52,26 +52,41 @@ pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Ed
 /// Depth edges between 4-neighbours.
 pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
     let (w, h) = (cloud.width, cloud.height);
+    let ratio = config.depth_edge_ratio;
+    // The depths alone, a third of the points' bytes to walk.
+    let zs: Vec<f32> = cloud.points.iter().map(|p| p.z).collect();
+    let edge_to = |z: f32, zj: f32| {
+        if !zj.is_finite() {
+            depth_edge::NAN_BOUNDARY
+        } else if same_surface(z, zj, ratio) {
+            0
+        } else if z < zj {
+            depth_edge::OCCLUDING
+        } else {
+            depth_edge::OCCLUDED
+        }
+    };
     let mut flags = vec![0u8; w * h];
     for v in 0..h {
         for u in 0..w {
             let i = v * w + u;
-            let z = cloud.points[i].z;
+            let z = zs[i];
             if !z.is_finite() {
                 continue;
             }
+            // The 4-neighbours inside the image.
             let mut f = 0u8;
-            for j in crate::geometry::neighbours4_at(u, v, w, h) {
-                let zj = cloud.points[j].z;
-                if !zj.is_finite() {
-                    f |= depth_edge::NAN_BOUNDARY;
-                } else if !same_surface(z, zj, config.depth_edge_ratio) {
-                    f |= if z < zj {
-                        depth_edge::OCCLUDING
-                    } else {
-                        depth_edge::OCCLUDED
-                    };
-                }
+            if u > 0 {
+                f |= edge_to(z, zs[i - 1]);
+            }
+            if u + 1 < w {
+                f |= edge_to(z, zs[i + 1]);
+            }
+            if v > 0 {
+                f |= edge_to(z, zs[i - w]);
+            }
+            if v + 1 < h {
+                f |= edge_to(z, zs[i + w]);
             }
             if cloud.curvature[i] > config.curvature_edge_threshold {
                 f |= depth_edge::HIGH_CURVATURE;

@@ -10,12 +10,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 /// The 4-neighbours of pixel `i` on a `w` x `h` grid (left, right, up, down).
 pub fn neighbours4(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    neighbours4_at(i % w, i / w, w, h)
-}
-
-/// [`neighbours4`] of the pixel (u, v), in the same order.
-pub fn neighbours4_at(u: usize, v: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    let i = v * w + u;
+    let (u, v) = (i % w, i / w);
     [
         (u > 0).then(|| i - 1),
         (u + 1 < w).then(|| i + 1),
