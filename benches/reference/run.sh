@@ -55,5 +55,12 @@ for frame in pcl_milk ucn_000000; do
 for l in open(sys.argv[1]): print(json.loads(l)[sys.argv[2]])" "$work/$side.txt" "$k" | median)")
     done
     printf '%-12s %-8s %10.1f %10.1f %10.1f %10.1f\n' "$frame" "$side" "${row[@]}"
+    if [ "$side" = pcl ]; then pcl_row=("${row[@]}"); else eg_row=("${row[@]}"); fi
   done
+  # PCL's median over edgegrasp's, stage by stage: how many times faster.
+  ratio=()
+  for k in 0 1 2 3; do
+    ratio+=("$(awk -v a="${pcl_row[$k]}" -v b="${eg_row[$k]}" 'BEGIN { print a / b }')")
+  done
+  printf '%-12s %-8s %9.1fx %9.1fx %9.1fx %9.1fx\n' "$frame" "ratio" "${ratio[@]}"
 done
