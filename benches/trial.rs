@@ -26,16 +26,18 @@ fn top_down(target: &SceneObject) -> Grasp {
     }
 }
 
-fn scenes(toml: &str, n: usize) -> Vec<Scene> {
+/// Every scene of the suite.
+fn scenes(toml: &str) -> Vec<Scene> {
     let suite = Suite::from_toml(toml).unwrap();
-    (0..n).map(|i| generate(&suite, i).unwrap()).collect()
+    (0..suite.len())
+        .map(|i| generate(&suite, i).unwrap())
+        .collect()
 }
 
 fn trial(c: &mut Criterion) {
     let config = TrialConfig::default();
     let packed = &scenes(
-        "name = \"bench\"\nseed = 9\n[[groups]]\nmode = \"packed\"\nobjects = 5\nobject_set = [\"paper\"]\n",
-        1,
+        "name = \"bench\"\nseed = 9\n[[groups]]\nmode = \"packed\"\nscenes = 1\nobjects = 5\nobject_set = [\"paper\"]\n",
     )[0];
     let model = Model::from_xml_str(&packed.mjcf()).unwrap();
     let target = &packed.objects[0];
@@ -53,7 +55,6 @@ fn trial(c: &mut Criterion) {
 
     let piles = scenes(
         "name = \"piles\"\nseed = 3\n[[groups]]\nmode = \"pile\"\nscenes = 20\nobjects = 5\nobject_set = [\"paper\", \"primitives\"]\n",
-        20,
     );
     let trials: Vec<(Model, &Scene, &SceneObject)> = piles
         .iter()
