@@ -7,6 +7,12 @@ use edgegrasp::{Error, Result, commands};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// mimalloc, not glibc's malloc: glibc unmaps a freed buffer of a few MB and
+/// the next one faults in page by page; mimalloc reuses its segments (a
+/// 640x480 detection: 9.9k page faults down to 0.4k, the normals 50 -> 42 ms).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "edgegrasp",
