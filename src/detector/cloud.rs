@@ -16,6 +16,8 @@ pub struct Cloud {
     pub intrinsics: Intrinsics,
     /// Camera-frame points (m); NaN where there is no reading.
     pub points: Vec<Vector3<f32>>,
+    /// The points' z alone: what box queries read, a third of the bytes.
+    pub depth: Vec<f32>,
     /// Unit normals facing the camera; NaN where undefined.
     pub normals: Vec<Vector3<f32>>,
     /// lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local scatter; NaN where undefined.
@@ -95,6 +97,7 @@ impl Cloud {
             height,
             intrinsics,
             runs: DepthRuns::new(&points, width),
+            depth: points.iter().map(|p| p.z).collect(),
             points,
             normals,
             curvature,

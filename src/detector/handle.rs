@@ -2,6 +2,10 @@
 
 use super::cloud::{Cloud, RUN};
 use nalgebra::Vector3;
+use wide::f64x4;
+
+/// Pixels a box query tests side by side.
+const LANES: usize = 4;
 
 /// h = (c, f, n, a): a handle's centre and axes, in the camera frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -195,7 +199,7 @@ fn is_unseen(cloud: &Cloud, p: &Vector3<f64>, margin: f64) -> bool {
     ) else {
         return false;
     };
-    let z = cloud.points[v * cloud.width + u].z as f64;
+    let z = cloud.depth[v * cloud.width + u] as f64;
     z.is_finite() && p.z > z + margin
 }
 
@@ -255,12 +259,33 @@ pub fn pixels_in_box(
             if (far as f64) < z_lo || (near as f64) > z_hi {
                 continue;
             }
-            for u in (run * RUN).max(u0)..((run + 1) * RUN).min(u1) {
-                let z = cloud.points[row + u].z as f64;
-                if z.is_finite() {
-                    let q = (a0 + b_step * (u - u0) as f64) * z - d;
-                    if b.contains(&q) {
-                        inside.push((row + u, q));
+            let (first, end) = ((run * RUN).max(u0), ((run + 1) * RUN).min(u1));
+            for start in (first..end).step_by(LANES) {
+                let lanes = (end - start).min(LANES);
+                let z: [f64; LANES] = std::array::from_fn(|l| {
+                    let u = start + l.min(lanes - 1);
+                    cloud.depth[row + u] as f64
+                });
+                let z = f64x4::from(z);
+                let offset: [f64; LANES] = std::array::from_fn(|l| (start + l - u0) as f64);
+                let offset = f64x4::from(offset);
+                // `(a0 + b_step * offset) * z - d`, per axis, as one pixel at a time has it.
+                let q = [0, 1, 2].map(|k| {
+                    (f64x4::splat(a0[k]) + f64x4::splat(b_step[k]) * offset) * z
+                        - f64x4::splat(d[k])
+                });
+                // Comparisons with NaN (no reading) fail: such a pixel is in no box.
+                let mut within = z.is_finite();
+                for (k, qk) in q.iter().enumerate() {
+                    within = within
+                        & qk.simd_ge(f64x4::splat(b.lo[k]))
+                        & qk.simd_le(f64x4::splat(b.hi[k]));
+                }
+                let mask = within.to_bitmask() & ((1 << lanes) - 1);
+                if mask != 0 {
+                    let q = q.map(|qk| qk.to_array());
+                    for l in (0..lanes).filter(|l| mask & (1 << l) != 0) {
+                        inside.push((row + start + l, Vector3::new(q[0][l], q[1][l], q[2][l])));
                     }
                 }
             }
