@@ -105,7 +105,7 @@ impl Cloud {
     }
 
     pub fn is_valid(&self, i: usize) -> bool {
-        self.points[i].z.is_finite()
+        self.depth[i].is_finite()
     }
     pub fn has_normal(&self, i: usize) -> bool {
         self.normals[i].x.is_finite()

@@ -85,11 +85,11 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
         stack.clear();
         stack.push(seed);
         while let Some(cur) = stack.pop() {
-            let (nc, zc) = (cloud.normals[cur], cloud.points[cur].z);
+            let (nc, zc) = (cloud.normals[cur], cloud.depth[cur]);
             for nb in crate::geometry::neighbours4(cur, w, h) {
                 if visited[nb]
                     || !cloud.has_normal(nb)
-                    || !same_surface(zc, cloud.points[nb].z, config.discontinuity_ratio)
+                    || !same_surface(zc, cloud.depth[nb], config.discontinuity_ratio)
                 {
                     continue;
                 }
@@ -158,9 +158,9 @@ fn snap_to_planes(
         for _ in 0..config.normal_max_radius_px {
             let mut next = Vec::new();
             for &cur in &frontier {
-                let zc = cloud.points[cur].z;
+                let zc = cloud.depth[cur];
                 for nb in crate::geometry::neighbours4(cur, w, h) {
-                    let z = cloud.points[nb].z;
+                    let z = cloud.depth[nb];
                     if labels[nb] == UNSEGMENTED
                         && z.is_finite()
                         && same_surface(zc, z, config.discontinuity_ratio)
