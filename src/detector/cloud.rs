@@ -429,14 +429,19 @@ impl Columns {
             f32x4::from(group)
         };
         let mut acc = [f32x4::ZERO; 10];
+        // Every lane group of a row is whole but the last, which the row's end cuts.
+        let tail = lane.simd_lt(f32x4::splat(((u1 - u0 - 1) % LANES + 1) as f32));
+        let last = u0 + (u1 - u0 - 1) / LANES * LANES;
         for vv in v0..v1 {
             for start in (u0..u1).step_by(LANES) {
                 let j0 = vv * w + start;
                 let z = lanes(&self.z, j0);
                 let nearer = z.simd_lt(az).bitselect(z, az);
                 // `same_surface` in lanes; false for NaN: a hole is on no surface.
-                let on = (z - az).abs().simd_le(ratio * nearer)
-                    & lane.simd_lt(f32x4::splat((u1 - start) as f32));
+                let mut on = (z - az).abs().simd_le(ratio * nearer);
+                if start == last {
+                    on = on & tail;
+                }
                 let x = (lanes(&self.x, j0) - ax) & on;
                 let y = (lanes(&self.y, j0) - ay) & on;
                 let dz = (z - az) & on;
@@ -452,7 +457,15 @@ impl Columns {
                 acc[9] += dz * dz;
             }
         }
-        std::array::from_fn(|k| acc[k].to_array().iter().map(|&a| a as f64).sum())
+        // Each moment's lanes summed in f64 in lane order, all moments at once.
+        let lanes = acc.map(|a| a.to_array());
+        let mut sums: [f64; 10] = std::array::from_fn(|k| lanes[k][0] as f64);
+        for l in 1..LANES {
+            for (sum, moment) in sums.iter_mut().zip(&lanes) {
+                *sum += moment[l] as f64;
+            }
+        }
+        sums
     }
 }
 
