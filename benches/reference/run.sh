@@ -2,7 +2,8 @@
 # The detector against PCL 1.13's first stages, side by side on one pinned
 # core (issue #14's comparison): PCL's integral-image normals, region growing
 # and organized edges (pcl_first_stages.cpp) against `edgegrasp detect` on
-# the same organized clouds, each run REPEAT times, medians printed.
+# the same organized clouds, each run REPEAT times, medians (or, with
+# STAT=min, minima) printed.
 #
 # usage: benches/reference/run.sh [REAL_DATA_DIR] (default tests/data/real)
 # needs: libpcl-dev (Debian 12: PCL 1.13), g++, pkg-config, python3 with numpy
@@ -33,7 +34,13 @@ cp "$data/pcl/milk_cartoon_all_small_clorox.pcd" "$work/pcl_milk.pcd"
 python3 "$here/ucn_to_pcd.py" "$data/ucn/000000-color.png" "$data/ucn/000000-depth.png" \
   "$data/ucn/camera_params.json" "$work/ucn_000000.pcd"
 
-median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+# STAT=min takes each side's fastest run instead of its median: on a machine
+# shared with others, the run least disturbed.
+case "${STAT:-median}" in
+  median) stat() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; } ;;
+  min) stat() { sort -n | head -n 1; } ;;
+  *) echo "run.sh: STAT must be median or min" >&2; exit 2 ;;
+esac
 
 printf '%-12s %-8s %10s %10s %10s %10s\n' frame side normals segments edges total
 for frame in pcl_milk ucn_000000; do
@@ -52,12 +59,12 @@ for frame in pcl_milk ucn_000000; do
     row=()
     for k in $keys; do
       row+=("$(python3 -c "import json,sys
-for l in open(sys.argv[1]): print(json.loads(l)[sys.argv[2]])" "$work/$side.txt" "$k" | median)")
+for l in open(sys.argv[1]): print(json.loads(l)[sys.argv[2]])" "$work/$side.txt" "$k" | stat)")
     done
     printf '%-12s %-8s %10.1f %10.1f %10.1f %10.1f\n' "$frame" "$side" "${row[@]}"
     if [ "$side" = pcl ]; then pcl_row=("${row[@]}"); else eg_row=("${row[@]}"); fi
   done
-  # PCL's median over edgegrasp's, stage by stage: how many times faster.
+  # PCL's time over edgegrasp's, stage by stage: how many times faster.
   ratio=()
   for k in 0 1 2 3; do
     ratio+=("$(awk -v a="${pcl_row[$k]}" -v b="${eg_row[$k]}" 'BEGIN { print a / b }')")

@@ -350,7 +350,8 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
                     (v + small + 1).min(h),
                 );
                 let m = columns.moments_on_surface(w, win, p, ratio);
-                if normal_error(&m) > max_edge_error {
+                // (With r <= EDGE_RADIUS_PX the small window is the full one.)
+                if small < r && normal_error(&m) > max_edge_error {
                     columns.moments_on_surface(w, (u0, v0, u1, v1), p, ratio)
                 } else {
                     m
