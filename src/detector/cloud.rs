@@ -441,7 +441,7 @@ impl Columns {
                 // `same_surface` in lanes; false for NaN: a hole is on no surface.
                 let mut on = (z - az).abs().simd_le(ratio * nearer);
                 if start == last {
-                    on = on & tail;
+                    on &= tail;
                 }
                 let x = (lanes(&self.x, j0) - ax) & on;
                 let y = (lanes(&self.y, j0) - ay) & on;

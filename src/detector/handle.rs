@@ -274,7 +274,7 @@ pub fn pixels_in_box(
                     (f64x4::splat(a0[k]) + f64x4::splat(b_step[k]) * offset) * z
                         - f64x4::splat(d[k])
                 });
-                // Comparisons with NaN (no reading) fail: such a pixel is in no box.
+                // A pixel with no reading (NaN) is in no box.
                 let mut within = z.is_finite();
                 for (k, qk) in q.iter().enumerate() {
                     within = within
