@@ -39,16 +39,16 @@ pub struct DepthRuns {
 }
 
 impl DepthRuns {
-    pub fn new(points: &[Vector3<f32>], width: usize) -> DepthRuns {
+    /// The runs of these depths (row-major, `width` a row; NaN: no reading).
+    pub fn new(depth: &[f32], width: usize) -> DepthRuns {
         let per_row = width.div_ceil(RUN);
-        let range = points
+        let range = depth
             .chunks(width.max(1))
             .flat_map(|row| {
                 row.chunks(RUN).map(|run| {
                     run.iter()
-                        .map(|p| p.z)
                         .filter(|z| z.is_finite())
-                        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), z| {
+                        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &z| {
                             (lo.min(z), hi.max(z))
                         })
                 })
@@ -86,9 +86,22 @@ impl Cloud {
 
     /// A cloud of these points, normals and curvatures (row-major, `width` a row).
     pub fn new(
+        dims: (usize, usize),
+        intrinsics: Intrinsics,
+        points: Vec<Vector3<f32>>,
+        normals: Vec<Vector3<f32>>,
+        curvature: Vec<f32>,
+    ) -> Cloud {
+        let depth = points.iter().map(|p| p.z).collect();
+        Cloud::assemble(dims, intrinsics, points, depth, normals, curvature)
+    }
+
+    /// [`Cloud::new`] with the points' depths already apart (`depth[i] == points[i].z`).
+    fn assemble(
         (width, height): (usize, usize),
         intrinsics: Intrinsics,
         points: Vec<Vector3<f32>>,
+        depth: Vec<f32>,
         normals: Vec<Vector3<f32>>,
         curvature: Vec<f32>,
     ) -> Cloud {
@@ -96,9 +109,9 @@ impl Cloud {
             width,
             height,
             intrinsics,
-            runs: DepthRuns::new(&points, width),
-            depth: points.iter().map(|p| p.z).collect(),
+            runs: DepthRuns::new(&depth, width),
             points,
+            depth,
             normals,
             curvature,
         }
@@ -313,8 +326,8 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
         })
         .collect();
     let ratio = config.discontinuity_ratio;
-    let breaks = Breaks::new(&points, w, h, ratio);
     let columns = Columns::new(&points);
+    let breaks = Breaks::new(&columns.z, w, h, ratio);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
     // Rounded by + 0.5 and truncation (the value is positive; round() is a libm call).
@@ -385,7 +398,10 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     } else {
         band(0, &mut normals, &mut curvature);
     }
-    Cloud::new((w, h), *k, points, normals, curvature)
+    // The depths the explicit sums read are the cloud's, once their padding goes.
+    let mut depth = columns.z;
+    depth.truncate(w * h);
+    Cloud::assemble((w, h), *k, points, depth, normals, curvature)
 }
 
 /// The points as three coordinate arrays (NaN where there is no reading),
@@ -482,7 +498,9 @@ struct Breaks {
 }
 
 impl Breaks {
-    fn new(points: &[Vector3<f32>], w: usize, h: usize, ratio: f32) -> Breaks {
+    /// The breaks between these depths (row-major, `w` a row; NaN: no reading;
+    /// anything past w h is ignored).
+    fn new(depth: &[f32], w: usize, h: usize, ratio: f32) -> Breaks {
         let mut breaks = vec![false; w * h];
         // The last reading seen in each column, as rows go by.
         let mut above: Vec<Option<usize>> = vec![None; w];
@@ -490,12 +508,12 @@ impl Breaks {
             let mut left: Option<usize> = None;
             for (u, last_above) in above.iter_mut().enumerate() {
                 let i = v * w + u;
-                let z = points[i].z;
+                let z = depth[i];
                 if !z.is_finite() {
                     continue;
                 }
                 for j in [left, *last_above].into_iter().flatten() {
-                    if !same_surface(points[j].z, z, ratio) {
+                    if !same_surface(depth[j], z, ratio) {
                         breaks[i] = true;
                         breaks[j] = true;
                     }
