@@ -16,7 +16,8 @@ pub struct Cloud {
     pub intrinsics: Intrinsics,
     /// Camera-frame points (m); NaN where there is no reading.
     pub points: Vec<Vector3<f32>>,
-    /// The points' z alone: what box queries read, a third of the bytes.
+    /// The points' z alone, a third of their bytes: what box queries, region
+    /// growing and depth edges read.
     pub depth: Vec<f32>,
     /// Unit normals facing the camera; NaN where undefined.
     pub normals: Vec<Vector3<f32>>,

@@ -53,8 +53,7 @@ pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Ed
 pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
     let (w, h) = (cloud.width, cloud.height);
     let ratio = config.depth_edge_ratio;
-    // The depths alone, a third of the points' bytes to walk.
-    let zs: Vec<f32> = cloud.points.iter().map(|p| p.z).collect();
+    let zs = &cloud.depth;
     let edge_to = |z: f32, zj: f32| {
         if !zj.is_finite() {
             depth_edge::NAN_BOUNDARY
