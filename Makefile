@@ -2,6 +2,14 @@
 # what they need first (scripts/install-deps), so they work on a fresh machine.
 
 CARGO ?= cargo
+# .cargo/config.toml builds for x86-64-v3; an x86 CPU without its AVX2, FMA,
+# BMI and F16C builds for the x86-64 baseline instead (the same numbers, slower).
+V3_FLAGS := avx2 fma bmi1 bmi2 f16c movbe
+ifeq ($(shell uname -m),x86_64)
+ifneq ($(shell for f in $(V3_FLAGS); do grep -qw $$f /proc/cpuinfo || echo no; done),)
+export RUSTFLAGS ?= -C target-cpu=x86-64
+endif
+endif
 OUT ?= results/nightly
 PICTURES ?= results/nightly_pictures
 

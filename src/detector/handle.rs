@@ -114,10 +114,11 @@ pub fn unseen_fraction(
     margin: f64,
 ) -> f64 {
     let grid = SampleGrid::new(frame, b, step);
-    let hidden = grid
-        .points()
-        .filter(|p| is_unseen(cloud, p, margin))
-        .count();
+    let mut hidden = 0usize;
+    grid.visit_unseen(cloud, margin, |unseen| {
+        hidden += usize::from(unseen);
+        true
+    });
     hidden as f64 / grid.len() as f64
 }
 
@@ -132,19 +133,33 @@ pub fn unseen_exceeds(
 ) -> bool {
     let grid = SampleGrid::new(frame, b, step);
     let total = grid.len();
+    // The fewest hidden cells whose share exceeds `share` (total + 1: no
+    // count does): the share grows with the count, so a bisection finds it
+    // and the loop compares counts, not quotients.
     let exceeds = |hidden: usize| hidden as f64 / total as f64 > share;
-    let (mut hidden, mut left) = (0usize, total);
-    for p in grid.points() {
-        left -= 1;
-        hidden += usize::from(is_unseen(cloud, &p, margin));
-        if exceeds(hidden) {
-            return true;
-        }
-        if !exceeds(hidden + left) {
-            return false;
+    let (mut lo, mut hi) = (0usize, total + 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if exceeds(mid) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
         }
     }
-    exceeds(hidden)
+    let enough = lo;
+    let (mut hidden, mut left) = (0usize, total);
+    let mut verdict = None;
+    grid.visit_unseen(cloud, margin, |unseen| {
+        left -= 1;
+        hidden += usize::from(unseen);
+        if hidden >= enough {
+            verdict = Some(true);
+        } else if hidden + left < enough {
+            verdict = Some(false);
+        }
+        verdict.is_none()
+    });
+    verdict.unwrap_or(hidden >= enough)
 }
 
 /// The cell centres of a grid of about `step` m over a box, in camera
@@ -153,7 +168,10 @@ pub fn unseen_exceeds(
 struct SampleGrid {
     along_a: Vec<Vector3<f64>>,
     along_f: Vec<Vector3<f64>>,
-    along_n: Vec<Vector3<f64>>,
+    /// The terms along n, [`LANES`] cells a group (x, y, z lanes); the last
+    /// group repeats its last cell.
+    along_n: Vec<[f64x4; 3]>,
+    n_count: usize,
 }
 
 impl SampleGrid {
@@ -162,45 +180,66 @@ impl SampleGrid {
         let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
         let at =
             |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
+        let along_n: Vec<Vector3<f64>> = (0..n[2]).map(|m| frame.normal * at(2, m)).collect();
         SampleGrid {
             along_a: (0..n[0])
                 .map(|i| frame.center + frame.closing * at(0, i))
                 .collect(),
             along_f: (0..n[1]).map(|j| frame.finger * at(1, j)).collect(),
-            along_n: (0..n[2]).map(|m| frame.normal * at(2, m)).collect(),
+            along_n: along_n
+                .chunks(LANES)
+                .map(|group| {
+                    [0, 1, 2].map(|c| {
+                        f64x4::from(std::array::from_fn(|l| group[l.min(group.len() - 1)][c]))
+                    })
+                })
+                .collect(),
+            n_count: n[2],
         }
     }
 
     fn len(&self) -> usize {
-        self.along_a.len() * self.along_f.len() * self.along_n.len()
+        self.along_a.len() * self.along_f.len() * self.n_count
     }
 
-    fn points(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
-        self.along_a.iter().flat_map(move |a| {
-            self.along_f.iter().flat_map(move |f| {
+    /// Calls `visit` with whether each cell centre lies more than `margin` m
+    /// behind the reading at its pixel (nearest pixel centre), a along the
+    /// outer loop, n the inner, until `visit` returns false. A centre outside
+    /// the image, at a pixel with no reading, or at or behind the camera is seen.
+    fn visit_unseen(&self, cloud: &Cloud, margin: f64, mut visit: impl FnMut(bool) -> bool) {
+        let k = &cloud.intrinsics;
+        let [fx, fy, cx, cy] = [k.fx, k.fy, k.cx, k.cy].map(f64x4::splat);
+        for a in &self.along_a {
+            for f in &self.along_f {
                 let af = a + f;
-                self.along_n.iter().map(move |nu| af + nu)
-            })
-        })
+                for (g, nu) in self.along_n.iter().enumerate() {
+                    // The centres `af + nu` and their pixels' coordinates,
+                    // `f p.x / p.z + c` as one centre at a time has it.
+                    let p = [0, 1, 2].map(|c| f64x4::splat(af[c]) + nu[c]);
+                    let u = (fx * p[0] / p[2] + cx).to_array();
+                    let v = (fy * p[1] / p[2] + cy).to_array();
+                    let z = p[2].to_array();
+                    let cells = (self.n_count - g * LANES).min(LANES);
+                    for l in 0..cells {
+                        let unseen = z[l] > 1e-3
+                            && match (
+                                nearest_index(u[l], cloud.width),
+                                nearest_index(v[l], cloud.height),
+                            ) {
+                                (Some(u), Some(v)) => {
+                                    let reading = cloud.depth[v * cloud.width + u] as f64;
+                                    reading.is_finite() && z[l] > reading + margin
+                                }
+                                _ => false,
+                            };
+                        if !visit(unseen) {
+                            return;
+                        }
+                    }
+                }
+            }
+        }
     }
-}
-
-/// Whether a camera-frame point lies more than `margin` m behind the reading
-/// at its pixel (nearest pixel centre); not where it is outside the image,
-/// has no reading, or is at or behind the camera.
-fn is_unseen(cloud: &Cloud, p: &Vector3<f64>, margin: f64) -> bool {
-    if p.z <= 1e-3 {
-        return false;
-    }
-    let k = &cloud.intrinsics;
-    let (Some(u), Some(v)) = (
-        nearest_index(k.fx * p.x / p.z + k.cx, cloud.width),
-        nearest_index(k.fy * p.y / p.z + k.cy, cloud.height),
-    ) else {
-        return false;
-    };
-    let z = cloud.depth[v * cloud.width + u] as f64;
-    z.is_finite() && p.z > z + margin
 }
 
 /// `x.round()` (halves away from zero) as an index below `n`, None outside

@@ -9,6 +9,8 @@ use super::config::DetectorConfig;
 use super::handle::{HandleFrame, LocalBox};
 use super::segments::Segment;
 use nalgebra::{Matrix3, Vector3};
+use std::collections::HashSet;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// A plane n . p + offset = 0 with n the unit normal towards the camera:
 /// `height` is positive on the camera's side.
@@ -75,12 +77,12 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
     // point is within it of the boundary only if a neighbouring cell holds one.
     let cell = config.structure_join_distance.max(1e-4);
     let key = |p: Vector3<f64>| (p / cell).map(|c| c.floor() as i64);
-    let cells: Vec<Option<std::collections::HashSet<Vector3<i64>>>> = segments
+    let cells: Vec<Option<CellSet>> = segments
         .iter()
         .zip(&long)
         .map(|(s, &is_long)| is_long.then(|| s.boundary.iter().map(|i| key(point(i))).collect()))
         .collect();
-    let near = |grid: &std::collections::HashSet<Vector3<i64>>, p: Vector3<f64>| {
+    let near = |grid: &CellSet, p: Vector3<f64>| {
         let k = key(p);
         (-1..=1).any(|x| {
             (-1..=1).any(|y| (-1..=1).any(|z| grid.contains(&(k + Vector3::new(x, y, z)))))
@@ -103,6 +105,35 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
                     })
         })
         .collect()
+}
+
+/// Grid cells, hashed by [`CellHasher`].
+type CellSet = HashSet<Vector3<i64>, BuildHasherDefault<CellHasher>>;
+
+/// A multiply-rotate hash of a cell's integer coordinates: the cells are
+/// the detector's own, not an adversary's, and SipHash was most of
+/// [`structure`]'s time.
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u64(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(5) ^ word).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+    fn write_i64(&mut self, word: i64) {
+        self.write_u64(word as u64);
+    }
+    fn write_usize(&mut self, word: usize) {
+        self.write_u64(word as u64);
+    }
 }
 
 /// Whether at least 80 % of `items` pass `test`, stopping as soon as the
@@ -152,24 +183,29 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
     if !config.stages.support {
         return None;
     }
-    // Every 4th valid point is plenty for a plane and keeps this fast.
-    let pts: Vec<Vector3<f64>> = cloud
-        .points
-        .iter()
-        .step_by(4)
-        .filter(|p| p.z.is_finite())
-        .map(|p| p.cast::<f64>())
-        .collect();
-    if pts.len() < 3 {
+    // Every 4th valid point is plenty for a plane and keeps this fast; kept
+    // as three coordinate arrays, the layout the inlier count vectorises on.
+    let capacity = cloud.points.len().div_ceil(4);
+    let (mut xs, mut ys, mut zs) = (
+        Vec::with_capacity(capacity),
+        Vec::with_capacity(capacity),
+        Vec::with_capacity(capacity),
+    );
+    for p in cloud.points.iter().step_by(4).filter(|p| p.z.is_finite()) {
+        xs.push(p.x as f64);
+        ys.push(p.y as f64);
+        zs.push(p.z as f64);
+    }
+    let count = xs.len();
+    if count < 3 {
         return None;
     }
-    let (xs, ys, zs): (Vec<f64>, Vec<f64>, Vec<f64>) =
-        pts.iter().map(|p| (p.x, p.y, p.z)).collect();
+    let point = |i: usize| Vector3::new(xs[i], ys[i], zs[i]);
     let tol = config.support_distance;
     let mut state = config.support_seed;
     let mut best: Option<(usize, Vector3<f64>, f64)> = None;
     for _ in 0..config.support_iterations {
-        let mut pick = || pts[(splitmix(&mut state) % pts.len() as u64) as usize];
+        let mut pick = || point((splitmix(&mut state) % count as u64) as usize);
         let (a, b, c) = (pick(), pick(), pick());
         let Some(mut n) = (b - a).cross(&(c - a)).try_normalize(1e-9) else {
             continue;
@@ -182,8 +218,8 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
         // early (it would not have been kept: the same planes win).
         let to_beat = best.map_or(0, |(k, _, _)| k + 1);
         let mut inliers = 0usize;
-        for start in (0..pts.len()).step_by(RANSAC_BLOCK) {
-            let end = (start + RANSAC_BLOCK).min(pts.len());
+        for start in (0..count).step_by(RANSAC_BLOCK) {
+            let end = (start + RANSAC_BLOCK).min(count);
             // A sum of 0s and 1s, not a filter: a loop the compiler vectorises.
             inliers += (xs[start..end]
                 .iter()
@@ -191,7 +227,7 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
                 .zip(&zs[start..end]))
             .map(|((x, y), z)| usize::from((n.x * x + n.y * y + n.z * z + d).abs() < tol))
             .sum::<usize>();
-            if inliers + (pts.len() - end) < to_beat {
+            if inliers + (count - end) < to_beat {
                 break;
             }
         }
@@ -199,16 +235,17 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
             best = Some((inliers, n, d));
         }
     }
-    let (count, n, d) = best?;
-    if (count as f64) < config.support_min_fraction * pts.len() as f64 {
+    let (on, n, d) = best?;
+    if (on as f64) < config.support_min_fraction * count as f64 {
         return None;
     }
     // Least-squares refinement: the plane through the inliers' centroid
     // normal to their direction of least spread.
-    let inliers: Vec<&Vector3<f64>> = pts.iter().filter(|p| (n.dot(p) + d).abs() < tol).collect();
-    let centroid = inliers.iter().fold(Vector3::zeros(), |s, p| s + **p) / inliers.len() as f64;
-    let scatter = inliers.iter().fold(Matrix3::zeros(), |s, p| {
-        let q = **p - centroid;
+    let inliers = || (0..count).map(point).filter(|p| (n.dot(p) + d).abs() < tol);
+    let (sum, on_plane) = inliers().fold((Vector3::zeros(), 0usize), |(s, k), p| (s + p, k + 1));
+    let centroid = sum / on_plane as f64;
+    let scatter = inliers().fold(Matrix3::zeros(), |s, p| {
+        let q = p - centroid;
         s + q * q.transpose()
     });
     let eig = scatter.symmetric_eigen();
@@ -220,6 +257,6 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
     Some(Support {
         normal,
         offset: -normal.dot(&centroid),
-        inlier_fraction: count as f64 / pts.len() as f64,
+        inlier_fraction: on as f64 / count as f64,
     })
 }
