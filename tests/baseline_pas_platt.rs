@@ -83,7 +83,8 @@ fn hands_go_across_the_box_never_along_it_never_into_a_point_or_the_table() {
         }
         // No point of the cloud inside either finger, more than the search's
         // grid step (3 mm on the surface, 3.4 mm at this range) in from its faces.
-        let inside = d.cloud.points.iter().filter(|p| p.z.is_finite()).any(|p| {
+        let points = (0..d.cloud.len()).map(|i| d.cloud.point(i));
+        let inside = points.filter(|p| p.z.is_finite()).any(|p| {
             let q = local(c, p.cast::<f64>());
             let lateral = q.y.abs();
             q.x < c.grasp_depth - INSET

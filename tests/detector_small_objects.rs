@@ -33,8 +33,8 @@ fn top_face_share(radius: f64, half: f64, cap: f64, seed: u64) -> (f64, f64) {
         let r = q.x.hypot(q.y);
         (q.z - 2.0 * half).abs() < 0.004 && r < radius - 0.002 && r > cap + 0.002
     };
-    let top: Vec<usize> = (0..stages.cloud.points.len())
-        .filter(|&i| stages.cloud.is_valid(i) && on_top(stages.cloud.points[i]))
+    let top: Vec<usize> = (0..stages.cloud.len())
+        .filter(|&i| stages.cloud.is_valid(i) && on_top(stages.cloud.point(i)))
         .collect();
     assert!(top.len() > 200, "the top disc is seen ({} px)", top.len());
     let mut counts = std::collections::HashMap::new();

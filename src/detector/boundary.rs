@@ -71,7 +71,7 @@ fn silhouette(
             let (u, v) = (i % w, i / w);
             let inside = u > 0 && v > 0 && u + 1 < w && v + 1 < hgt; // the image border is no edge
             inside
-                && support.is_none_or(|sp| !sp.holds_point(&cloud.points[i].cast::<f64>(), config))
+                && support.is_none_or(|sp| !sp.holds_point(&cloud.point(i).cast::<f64>(), config))
         })
         .collect();
     let slot = |q: &nalgebra::Vector3<f64>| (((q.y + half_len) / bin) as usize).min(bins - 1);
@@ -173,7 +173,7 @@ pub fn boundary_lines(
                 continue;
             };
             sides[side].kept.push([(e % w) as f64, (e / w) as f64]);
-            let q = h.frame.local(cloud.points[i].cast::<f64>());
+            let q = h.frame.local(cloud.point(i).cast::<f64>());
             metric[side].push([q.y, q.x]);
         }
     }

@@ -14,10 +14,11 @@ pub struct Cloud {
     pub width: usize,
     pub height: usize,
     pub intrinsics: Intrinsics,
-    /// Camera-frame points (m); NaN where there is no reading.
-    pub points: Vec<Vector3<f32>>,
-    /// The points' z alone, a third of their bytes: what box queries, region
-    /// growing and depth edges read.
+    /// The camera-frame points' x and y (m), one array each (see [`Cloud::point`]);
+    /// NaN where there is no reading.
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    /// The points' z: what box queries, region growing and depth edges read alone.
     pub depth: Vec<f32>,
     /// Unit normals facing the camera; NaN where undefined.
     pub normals: Vec<Vector3<f32>>,
@@ -70,7 +71,7 @@ impl Cloud {
     #[cfg(test)]
     pub(crate) fn of_depths(k: Intrinsics, depth: impl Fn(usize, usize) -> f64) -> Cloud {
         let (w, h) = (k.width as usize, k.height as usize);
-        let points = (0..w * h)
+        let points: Vec<Vector3<f32>> = (0..w * h)
             .map(|i| {
                 let (u, v) = (i % w, i / w);
                 let z = depth(u, v);
@@ -82,27 +83,27 @@ impl Cloud {
             })
             .collect();
         let none = vec![Vector3::repeat(f32::NAN); w * h];
-        Cloud::new((w, h), k, points, none, vec![f32::NAN; w * h])
+        Cloud::new((w, h), k, &points, none, vec![f32::NAN; w * h])
     }
 
     /// A cloud of these points, normals and curvatures (row-major, `width` a row).
     pub fn new(
         dims: (usize, usize),
         intrinsics: Intrinsics,
-        points: Vec<Vector3<f32>>,
+        points: &[Vector3<f32>],
         normals: Vec<Vector3<f32>>,
         curvature: Vec<f32>,
     ) -> Cloud {
-        let depth = points.iter().map(|p| p.z).collect();
-        Cloud::assemble(dims, intrinsics, points, depth, normals, curvature)
+        let column = |c: usize| points.iter().map(|p| p[c]).collect();
+        let xyz = [column(0), column(1), column(2)];
+        Cloud::assemble(dims, intrinsics, xyz, normals, curvature)
     }
 
-    /// [`Cloud::new`] with the points' depths already apart (`depth[i] == points[i].z`).
+    /// [`Cloud::new`] with the points as coordinate arrays.
     fn assemble(
         (width, height): (usize, usize),
         intrinsics: Intrinsics,
-        points: Vec<Vector3<f32>>,
-        depth: Vec<f32>,
+        [x, y, depth]: [Vec<f32>; 3],
         normals: Vec<Vector3<f32>>,
         curvature: Vec<f32>,
     ) -> Cloud {
@@ -111,11 +112,27 @@ impl Cloud {
             height,
             intrinsics,
             runs: DepthRuns::new(&depth, width),
-            points,
+            x,
+            y,
             depth,
             normals,
             curvature,
         }
+    }
+
+    /// Pixels (valid or not): width x height.
+    pub fn len(&self) -> usize {
+        self.depth.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.depth.is_empty()
+    }
+
+    /// The camera-frame point of pixel `i` (m); NaN where there is no reading.
+    #[inline]
+    pub fn point(&self, i: usize) -> Vector3<f32> {
+        Vector3::new(self.x[i], self.y[i], self.depth[i])
     }
 
     pub fn is_valid(&self, i: usize) -> bool {
@@ -125,7 +142,7 @@ impl Cloud {
         self.normals[i].x.is_finite()
     }
     pub fn valid_points(&self) -> usize {
-        (0..self.points.len()).filter(|&i| self.is_valid(i)).count()
+        self.depth.iter().filter(|z| z.is_finite()).count()
     }
 }
 
@@ -140,7 +157,7 @@ pub fn same_surface(z1: f32, z2: f32, ratio: f32) -> bool {
 /// for the last `kept` rows only: the band that windows around the current
 /// row reach (a ring of a few hundred kilobytes, not the whole table).
 struct MomentRows<'a> {
-    points: &'a [Vector3<f32>],
+    columns: &'a Columns,
     width: usize,
     kept: usize,
     /// Table rows [computed - kept, computed), row s at (s % kept) * stride.
@@ -150,10 +167,10 @@ struct MomentRows<'a> {
 }
 
 impl<'a> MomentRows<'a> {
-    fn new(points: &'a [Vector3<f32>], width: usize, kept: usize) -> MomentRows<'a> {
+    fn new(columns: &'a Columns, width: usize, kept: usize) -> MomentRows<'a> {
         let stride = width + 1;
         MomentRows {
-            points,
+            columns,
             width,
             kept,
             ring: vec![[0.0; 10]; stride * kept],
@@ -170,9 +187,11 @@ impl<'a> MomentRows<'a> {
             let mut sum = [0.0f64; 10];
             self.ring[at] = [0.0; 10];
             for u in 0..w {
-                let p = self.points[(s - 1) * w + u];
-                if p.z.is_finite() {
-                    let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
+                let j = (s - 1) * w + u;
+                let z = self.columns.z[j];
+                if z.is_finite() {
+                    let (x, y) = (self.columns.x[j] as f64, self.columns.y[j] as f64);
+                    let z = z as f64;
                     let m = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
                     for k in 0..10 {
                         sum[k] += m[k];
@@ -309,25 +328,22 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
 pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: bool) -> Cloud {
     let (w, h) = (frame.width() as usize, frame.height() as usize);
     let k = &frame.intrinsics;
-    let points: Vec<Vector3<f32>> = (0..w * h)
-        .map(|i| {
-            let z = frame.depth[i];
-            if !(z.is_finite() && z > 0.0) {
-                return Vector3::repeat(f32::NAN);
-            }
-            let (u, v) = ((i % w) as f64, (i / w) as f64);
-            let p = k.back_project(u, v, z as f64);
-            if config
-                .roi
-                .is_some_and(|roi| !roi.contains([p.x, p.y, z as f64]))
-            {
-                return Vector3::repeat(f32::NAN);
-            }
-            Vector3::new(p.x as f32, p.y as f32, z)
-        })
-        .collect();
+    let columns = Columns::new(w * h, |i| {
+        let z = frame.depth[i];
+        if !(z.is_finite() && z > 0.0) {
+            return None;
+        }
+        let (u, v) = ((i % w) as f64, (i / w) as f64);
+        let p = k.back_project(u, v, z as f64);
+        if config
+            .roi
+            .is_some_and(|roi| !roi.contains([p.x, p.y, z as f64]))
+        {
+            return None;
+        }
+        Some([p.x as f32, p.y as f32, z])
+    });
     let ratio = config.discontinuity_ratio;
-    let columns = Columns::new(&points);
     let breaks = Breaks::new(&columns.z, w, h, ratio);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
@@ -344,7 +360,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
         let mut batch = Batch::default();
         for u in 0..w {
             let i = v * w + u;
-            let p = points[i];
+            let p = columns.point(i);
             if !p.z.is_finite() {
                 continue;
             }
@@ -380,7 +396,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     // Bands of rows, each walking its own table rows down from the top (the
     // same sums in the same order, so any banding gives the same cloud).
     let band = |first: usize, normals: &mut [Vector3<f32>], curvature: &mut [f32]| {
-        let mut moments = MomentRows::new(&points, w, 2 * r_max + 2);
+        let mut moments = MomentRows::new(&columns, w, 2 * r_max + 2);
         let rows = normals.chunks_mut(w).zip(curvature.chunks_mut(w));
         for (k, (n, c)) in rows.enumerate() {
             row(first + k, &mut moments, n, c);
@@ -399,10 +415,12 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     } else {
         band(0, &mut normals, &mut curvature);
     }
-    // The depths the explicit sums read are the cloud's, once their padding goes.
-    let mut depth = columns.z;
-    depth.truncate(w * h);
-    Cloud::assemble((w, h), *k, points, depth, normals, curvature)
+    // The columns the sums read are the cloud's points, once their padding goes.
+    let xyz = [columns.x, columns.y, columns.z].map(|mut c| {
+        c.truncate(w * h);
+        c
+    });
+    Cloud::assemble((w, h), *k, xyz, normals, curvature)
 }
 
 /// The points as three coordinate arrays (NaN where there is no reading),
@@ -417,14 +435,27 @@ struct Columns {
 const LANES: usize = 4;
 
 impl Columns {
-    fn new(points: &[Vector3<f32>]) -> Columns {
-        let pad = std::iter::repeat_n(f32::NAN, LANES);
-        let column = |c: usize| points.iter().map(|p| p[c]).chain(pad.clone()).collect();
-        Columns {
-            x: column(0),
-            y: column(1),
-            z: column(2),
+    /// The columns of `count` pixels, `point(i)` each (None: no reading).
+    fn new(count: usize, point: impl Fn(usize) -> Option<[f32; 3]>) -> Columns {
+        let mut columns = Columns {
+            x: Vec::with_capacity(count + LANES),
+            y: Vec::with_capacity(count + LANES),
+            z: Vec::with_capacity(count + LANES),
+        };
+        for i in 0..count {
+            let [x, y, z] = point(i).unwrap_or([f32::NAN; 3]);
+            columns.x.push(x);
+            columns.y.push(y);
+            columns.z.push(z);
         }
+        for c in [&mut columns.x, &mut columns.y, &mut columns.z] {
+            c.extend(std::iter::repeat_n(f32::NAN, LANES));
+        }
+        columns
+    }
+
+    fn point(&self, i: usize) -> Vector3<f32> {
+        Vector3::new(self.x[i], self.y[i], self.z[i])
     }
 
     /// Moments, relative to `at`, of the points of pixels [u0, u1) x [v0, v1)

@@ -14,7 +14,9 @@
 
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
-use super::handle::{HandleFrame, LocalBox, points_in_box, unseen_exceeds, unseen_fraction};
+use super::handle::{
+    HandleFrame, LocalBox, count_in_box, for_each_in_box, unseen_exceeds, unseen_fraction,
+};
 use super::segments::Segment;
 use super::support::{Support, structure};
 use crate::gripper::GripperModel;
@@ -110,7 +112,7 @@ fn strip(
     seg.pixels
         .iter()
         .filter_map(|&i| {
-            let d = cloud.points[i as usize].cast::<f64>() - seg.centroid;
+            let d = cloud.point(i as usize).cast::<f64>() - seg.centroid;
             ((d.dot(f) - s).abs() <= half_w).then(|| (d.dot(a), d.dot(&seg.normal)))
         })
         .collect()
@@ -322,10 +324,12 @@ fn object_points(
     support: Option<&Support>,
     config: &DetectorConfig,
 ) -> Vec<Vector3<f64>> {
-    let mut pts = points_in_box(cloud, frame, b);
-    if let Some(sp) = support {
-        pts.retain(|q| !sp.holds_point(&frame.to_camera(*q), config));
-    }
+    let mut pts = Vec::new();
+    for_each_in_box(cloud, frame, b, |_, q| {
+        if support.is_none_or(|sp| !sp.holds_point(&frame.to_camera(q), config)) {
+            pts.push(q);
+        }
+    });
     pts
 }
 
@@ -639,10 +643,9 @@ fn palm_points(
     if support.is_some_and(|sp| sp.box_floor(frame, &palm) < config.support_clearance) {
         usize::MAX
     } else {
-        points_in_box(cloud, frame, &palm)
-            .iter()
-            .filter(|q| palm_obstacle(q, top, between, hand.finger_width / 2.0, config))
-            .count()
+        count_in_box(cloud, frame, &palm, |q| {
+            palm_obstacle(q, top, between, hand.finger_width / 2.0, config)
+        })
     }
 }
 

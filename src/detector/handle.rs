@@ -254,12 +254,16 @@ fn nearest_index(x: f64, n: usize) -> Option<usize> {
     Some(if x - t as f64 >= 0.5 { t + 1 } else { t })
 }
 
-/// Local coordinates of every cloud point inside a box.
-pub fn points_in_box(cloud: &Cloud, frame: &HandleFrame, b: &LocalBox) -> Vec<Vector3<f64>> {
-    pixels_in_box(cloud, frame, b)
-        .into_iter()
-        .map(|(_, q)| q)
-        .collect()
+/// How many cloud points inside a box pass `test` (on their local coordinates).
+pub fn count_in_box(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+    test: impl Fn(&Vector3<f64>) -> bool,
+) -> usize {
+    let mut count = 0;
+    for_each_in_box(cloud, frame, b, |_, q| count += usize::from(test(&q)));
+    count
 }
 
 /// Every cloud point inside a box: its pixel index and local coordinates.
@@ -268,6 +272,19 @@ pub fn pixels_in_box(
     frame: &HandleFrame,
     b: &LocalBox,
 ) -> Vec<(usize, Vector3<f64>)> {
+    let mut inside = Vec::new();
+    for_each_in_box(cloud, frame, b, |i, q| inside.push((i, q)));
+    inside
+}
+
+/// Calls `visit` with the pixel index and local coordinates of every cloud
+/// point inside a box, in pixel order.
+pub fn for_each_in_box(
+    cloud: &Cloud,
+    frame: &HandleFrame,
+    b: &LocalBox,
+    mut visit: impl FnMut(usize, Vector3<f64>),
+) {
     let (u0, v0, u1, v1) = image_bounds(cloud, frame, b);
     let k = &cloud.intrinsics;
     // Along a row the camera ray is linear in u, so the local coordinates of
@@ -289,7 +306,6 @@ pub fn pixels_in_box(
             (lo.min(z), hi.max(z))
         });
     let (z_lo, z_hi) = (z_lo - 1e-6, z_hi + 1e-6);
-    let mut inside = Vec::new();
     for v in v0..v1 {
         let a0 = rows * Vector3::new((u0 as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
         let row = v * cloud.width;
@@ -324,13 +340,12 @@ pub fn pixels_in_box(
                 if mask != 0 {
                     let q = q.map(|qk| qk.to_array());
                     for l in (0..lanes).filter(|l| mask & (1 << l) != 0) {
-                        inside.push((row + start + l, Vector3::new(q[0][l], q[1][l], q[2][l])));
+                        visit(row + start + l, Vector3::new(q[0][l], q[1][l], q[2][l]));
                     }
                 }
             }
         }
     }
-    inside
 }
 
 #[cfg(test)]
@@ -389,7 +404,7 @@ mod tests {
                     lo: b.lo.add_scalar(eps),
                     hi: b.hi.add_scalar(-eps),
                 };
-                for (i, p) in cloud.points.iter().enumerate() {
+                for (i, p) in (0..cloud.len()).map(|i| (i, cloud.point(i))) {
                     if !p.z.is_finite() {
                         continue;
                     }
@@ -404,7 +419,7 @@ mod tests {
                 };
                 for (i, q) in &found {
                     assert!(grown.contains(q), "pixel {i} outside the box");
-                    let p = cloud.points[*i].cast::<f64>();
+                    let p = cloud.point(*i).cast::<f64>();
                     assert!((frame.local(p) - q).norm() < 1e-6, "pixel {i}: {q}");
                 }
             }

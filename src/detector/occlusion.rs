@@ -10,7 +10,7 @@ use super::boundary::BoundaryLines;
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::gap::{GapHypothesis, palm_box, palm_obstacle};
-use super::handle::{LocalBox, points_in_box, unseen_fraction};
+use super::handle::{LocalBox, count_in_box, unseen_fraction};
 use super::support::Support;
 use crate::gripper::GripperModel;
 
@@ -78,12 +78,11 @@ pub fn occlusion_filter(
     let between = (minus.hi.x, plus.lo.x);
     let points_in_path = [plus, minus]
         .iter()
-        .map(|b| points_in_box(cloud, &h.frame, b).len())
+        .map(|b| count_in_box(cloud, &h.frame, b, |_| true))
         .sum::<usize>()
-        + points_in_box(cloud, &h.frame, palm)
-            .iter()
-            .filter(|q| palm_obstacle(q, h.top, between, hand.finger_width / 2.0, config))
-            .count();
+        + count_in_box(cloud, &h.frame, palm, |q| {
+            palm_obstacle(q, h.top, between, hand.finger_width / 2.0, config)
+        });
     // Stage 1 kept the fingers `support_clearance` off the support at the
     // grasp; the swept boxes lie a gap margin outside them (so lower on a
     // tilted approach) and fail only where they would really enter it.

@@ -136,7 +136,7 @@ fn snap_to_planes(
         let id = id as u32;
         let n = pixels.len() as f32;
         let centroid = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
-            acc + cloud.points[i as usize]
+            acc + cloud.point(i as usize)
         }) / n;
         let normal = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
             acc + cloud.normals[i as usize]
@@ -144,7 +144,7 @@ fn snap_to_planes(
         let Some(normal) = normal.try_normalize(1e-9) else {
             continue;
         };
-        let off_plane = |i: usize| (cloud.points[i] - centroid).dot(&normal).abs();
+        let off_plane = |i: usize| (cloud.point(i) - centroid).dot(&normal).abs();
         let rms = (pixels
             .iter()
             .map(|&i| off_plane(i as usize).powi(2))
@@ -198,7 +198,7 @@ fn describe(
     let mut normal_sum = Vector3::zeros();
     let mut second = Matrix3::zeros();
     for &i in &pixels {
-        let p = cloud.points[i as usize].cast::<f64>();
+        let p = cloud.point(i as usize).cast::<f64>();
         sum += p;
         second += p * p.transpose();
         normal_sum += cloud.normals[i as usize].cast::<f64>();
@@ -224,7 +224,7 @@ fn describe(
         let in_plane: Vec<Vector2<f64>> = pixels
             .iter()
             .map(|&i| {
-                let d = cloud.points[i as usize].cast::<f64>() - centroid;
+                let d = cloud.point(i as usize).cast::<f64>() - centroid;
                 Vector2::new(d.dot(&e1), d.dot(&e2))
             })
             .collect();
@@ -235,7 +235,7 @@ fn describe(
     let mut major_extent = (f64::MAX, f64::MIN);
     let mut minor_extent = (f64::MAX, f64::MIN);
     for &i in &pixels {
-        let d = cloud.points[i as usize].cast::<f64>() - centroid;
+        let d = cloud.point(i as usize).cast::<f64>() - centroid;
         let (s, t) = (d.dot(&major), d.dot(&minor));
         major_extent = (major_extent.0.min(s), major_extent.1.max(s));
         minor_extent = (minor_extent.0.min(t), minor_extent.1.max(t));

@@ -52,7 +52,7 @@ impl Support {
         let near = seg
             .pixels
             .iter()
-            .filter(|&&i| self.holds_point(&cloud.points[i as usize].cast::<f64>(), config))
+            .filter(|&&i| self.holds_point(&cloud.point(i as usize).cast::<f64>(), config))
             .count();
         near as f64 >= 0.8 * seg.pixels.len() as f64
     }
@@ -72,7 +72,7 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
             config.stages.support && s.major_extent.1 - s.major_extent.0 > config.max_object_length
         })
         .collect();
-    let point = |i: &u32| cloud.points[*i as usize].cast::<f64>();
+    let point = |i: &u32| cloud.point(*i as usize).cast::<f64>();
     // Each long segment's boundary, hashed in cells of the join distance: a
     // point is within it of the boundary only if a neighbouring cell holds one.
     let cell = config.structure_join_distance.max(1e-4);
@@ -162,7 +162,10 @@ fn splitmix(state: &mut u64) -> u64 {
 pub fn named_support(cloud: &Cloud, plane: [f64; 4], config: &DetectorConfig) -> Support {
     let normal = Vector3::new(plane[0], plane[1], plane[2]);
     let (mut valid, mut on) = (0usize, 0usize);
-    for p in cloud.points.iter().filter(|p| p.z.is_finite()) {
+    for p in (0..cloud.len())
+        .map(|i| cloud.point(i))
+        .filter(|p| p.z.is_finite())
+    {
         valid += 1;
         on +=
             usize::from((normal.dot(&p.cast::<f64>()) + plane[3]).abs() < config.support_distance);
@@ -185,13 +188,17 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
     }
     // Every 4th valid point is plenty for a plane and keeps this fast; kept
     // as three coordinate arrays, the layout the inlier count vectorises on.
-    let capacity = cloud.points.len().div_ceil(4);
+    let capacity = cloud.len().div_ceil(4);
     let (mut xs, mut ys, mut zs) = (
         Vec::with_capacity(capacity),
         Vec::with_capacity(capacity),
         Vec::with_capacity(capacity),
     );
-    for p in cloud.points.iter().step_by(4).filter(|p| p.z.is_finite()) {
+    for p in (0..cloud.len())
+        .step_by(4)
+        .map(|i| cloud.point(i))
+        .filter(|p| p.z.is_finite())
+    {
         xs.push(p.x as f64);
         ys.push(p.y as f64);
         zs.push(p.z as f64);

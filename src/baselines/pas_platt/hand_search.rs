@@ -53,7 +53,7 @@ pub struct View<'a> {
 impl View<'_> {
     /// Pixel `i`'s point and normal in the first view's frame.
     fn point(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
-        let q = self.cloud.points[i].cast::<f64>();
+        let q = self.cloud.point(i).cast::<f64>();
         let n = self.cloud.normals[i].cast::<f64>();
         (
             self.first_from_view.transform_point(&q.into()).coords,
@@ -75,7 +75,7 @@ impl Sample {
     pub fn id(&self, views: &[View]) -> usize {
         views[..self.view]
             .iter()
-            .map(|v| v.cloud.points.len())
+            .map(|v| v.cloud.len())
             .sum::<usize>()
             + self.pixel
     }
@@ -92,7 +92,7 @@ pub fn sample_points(
         .iter()
         .enumerate()
         .flat_map(|(v, view)| {
-            (0..view.cloud.points.len())
+            (0..view.cloud.len())
                 .filter(|&i| view.cloud.has_normal(i))
                 .filter(move |&i| {
                     support.is_none_or(|s| s.height(&view.point(i).0) >= config.support_distance)
