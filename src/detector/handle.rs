@@ -166,40 +166,42 @@ pub fn unseen_exceeds(
 /// coordinates: `to_camera`'s terms per grid line, summed in its order (the
 /// same point to the bit as `to_camera` of the cell's local centre).
 struct SampleGrid {
-    along_a: Vec<Vector3<f64>>,
-    along_f: Vec<Vector3<f64>>,
+    frame: HandleFrame,
+    b: LocalBox,
+    /// Cells along a, f and n.
+    n: [usize; 3],
     /// The terms along n, [`LANES`] cells a group (x, y, z lanes); the last
     /// group repeats its last cell.
     along_n: Vec<[f64x4; 3]>,
-    n_count: usize,
 }
 
 impl SampleGrid {
     fn new(frame: &HandleFrame, b: &LocalBox, step: f64) -> SampleGrid {
         let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
         let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
-        let at =
-            |k: usize, i: usize| b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / n[k] as f64;
-        let along_n: Vec<Vector3<f64>> = (0..n[2]).map(|m| frame.normal * at(2, m)).collect();
-        SampleGrid {
-            along_a: (0..n[0])
-                .map(|i| frame.center + frame.closing * at(0, i))
-                .collect(),
-            along_f: (0..n[1]).map(|j| frame.finger * at(1, j)).collect(),
-            along_n: along_n
-                .chunks(LANES)
-                .map(|group| {
-                    [0, 1, 2].map(|c| {
-                        f64x4::from(std::array::from_fn(|l| group[l.min(group.len() - 1)][c]))
-                    })
-                })
-                .collect(),
-            n_count: n[2],
+        let mut grid = SampleGrid {
+            frame: *frame,
+            b: *b,
+            n,
+            along_n: Vec::with_capacity(n[2].div_ceil(LANES)),
+        };
+        for g in 0..n[2].div_ceil(LANES) {
+            let at: [f64; LANES] =
+                std::array::from_fn(|l| grid.at(2, (g * LANES + l).min(n[2] - 1)));
+            let lanes = [0, 1, 2].map(|c| f64x4::from(at.map(|t| frame.normal[c] * t)));
+            grid.along_n.push(lanes);
         }
+        grid
+    }
+
+    /// The local coordinate along axis `k` of cell `i`'s centre.
+    fn at(&self, k: usize, i: usize) -> f64 {
+        let b = &self.b;
+        b.lo[k] + (b.hi[k] - b.lo[k]) * (i as f64 + 0.5) / self.n[k] as f64
     }
 
     fn len(&self) -> usize {
-        self.along_a.len() * self.along_f.len() * self.n_count
+        self.n.iter().product()
     }
 
     /// Calls `visit` with whether each cell centre lies more than `margin` m
@@ -209,9 +211,11 @@ impl SampleGrid {
     fn visit_unseen(&self, cloud: &Cloud, margin: f64, mut visit: impl FnMut(bool) -> bool) {
         let k = &cloud.intrinsics;
         let [fx, fy, cx, cy] = [k.fx, k.fy, k.cx, k.cy].map(f64x4::splat);
-        for a in &self.along_a {
-            for f in &self.along_f {
-                let af = a + f;
+        let frame = &self.frame;
+        for i in 0..self.n[0] {
+            let a = frame.center + frame.closing * self.at(0, i);
+            for j in 0..self.n[1] {
+                let af = a + frame.finger * self.at(1, j);
                 for (g, nu) in self.along_n.iter().enumerate() {
                     // The centres `af + nu` and their pixels' coordinates,
                     // `f p.x / p.z + c` as one centre at a time has it.
@@ -219,7 +223,7 @@ impl SampleGrid {
                     let u = (fx * p[0] / p[2] + cx).to_array();
                     let v = (fy * p[1] / p[2] + cy).to_array();
                     let z = p[2].to_array();
-                    let cells = (self.n_count - g * LANES).min(LANES);
+                    let cells = (self.n[2] - g * LANES).min(LANES);
                     for l in 0..cells {
                         let unseen = z[l] > 1e-3
                             && match (
