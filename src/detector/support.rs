@@ -88,21 +88,42 @@ pub fn structure(cloud: &Cloud, segments: &[Segment], config: &DetectorConfig) -
             (-1..=1).any(|y| (-1..=1).any(|z| grid.contains(&(k + Vector3::new(x, y, z)))))
         })
     };
+    // The range of each segment's boundary cells: a piece whose range, one
+    // cell wider, misses a wall's has no boundary point `near` it.
+    let ranges: Vec<(Vector3<i64>, Vector3<i64>)> = segments
+        .iter()
+        .map(|s| {
+            let start = (Vector3::repeat(i64::MAX), Vector3::repeat(i64::MIN));
+            s.boundary.iter().fold(start, |(lo, hi), i| {
+                let k = key(point(i));
+                (lo.inf(&k), hi.sup(&k))
+            })
+        })
+        .collect();
+    let may_touch = |(a_lo, a_hi): (Vector3<i64>, Vector3<i64>),
+                     (b_lo, b_hi): (Vector3<i64>, Vector3<i64>)| {
+        (0..3).all(|c| a_lo[c] <= b_hi[c].saturating_add(1) && b_lo[c] <= a_hi[c].saturating_add(1))
+    };
     segments
         .iter()
         .enumerate()
         .map(|(k, piece)| {
             long[k]
                 || !piece.pixels.is_empty()
-                    && segments.iter().zip(&cells).any(|(wall, grid)| {
-                        let Some(grid) = grid else { return false };
-                        let is_on = |i: &u32| {
-                            (point(i) - wall.centroid).dot(&wall.normal).abs()
-                                < config.support_distance
-                        };
-                        mostly(&piece.pixels, is_on)
-                            && piece.boundary.iter().any(|i| near(grid, point(i)))
-                    })
+                    && segments
+                        .iter()
+                        .zip(&cells)
+                        .enumerate()
+                        .any(|(j, (wall, grid))| {
+                            let Some(grid) = grid else { return false };
+                            let is_on = |i: &u32| {
+                                (point(i) - wall.centroid).dot(&wall.normal).abs()
+                                    < config.support_distance
+                            };
+                            may_touch(ranges[k], ranges[j])
+                                && mostly(&piece.pixels, is_on)
+                                && piece.boundary.iter().any(|i| near(grid, point(i)))
+                        })
         })
         .collect()
 }
