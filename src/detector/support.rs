@@ -49,12 +49,9 @@ impl Support {
         if seg.pixels.is_empty() {
             return false;
         }
-        let near = seg
-            .pixels
-            .iter()
-            .filter(|&&i| self.holds_point(&cloud.point(i as usize).cast::<f64>(), config))
-            .count();
-        near as f64 >= 0.8 * seg.pixels.len() as f64
+        mostly(&seg.pixels, |&i| {
+            self.holds_point(&cloud.point(i as usize).cast::<f64>(), config)
+        })
     }
 }
 
@@ -164,6 +161,9 @@ fn mostly<T>(items: &[T], test: impl Fn(&T) -> bool) -> bool {
     let mut passed = 0;
     for (k, item) in items.iter().enumerate() {
         passed += usize::from(test(item));
+        if enough(passed) {
+            return true;
+        }
         if !enough(passed + items.len() - k - 1) {
             return false;
         }
