@@ -2,11 +2,11 @@
 //! cloud from depth and K, with per-pixel normals and curvature from the
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
-use super::config::DetectorConfig;
+use super::config::{DetectorConfig, Roi};
 use crate::geometry::eigen::{Symmetric3, Symmetric3x4};
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::Vector3;
-use wide::f32x4;
+use wide::{f32x4, f64x4};
 
 /// The organized point cloud of a frame and its differential geometry.
 #[derive(Clone, Debug)]
@@ -328,21 +328,7 @@ pub fn build_cloud(frame: &Frame, config: &DetectorConfig) -> Cloud {
 pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: bool) -> Cloud {
     let (w, h) = (frame.width() as usize, frame.height() as usize);
     let k = &frame.intrinsics;
-    let columns = Columns::new(w * h, |i| {
-        let z = frame.depth[i];
-        if !(z.is_finite() && z > 0.0) {
-            return None;
-        }
-        let (u, v) = ((i % w) as f64, (i / w) as f64);
-        let p = k.back_project(u, v, z as f64);
-        if config
-            .roi
-            .is_some_and(|roi| !roi.contains([p.x, p.y, z as f64]))
-        {
-            return None;
-        }
-        Some([p.x as f32, p.y as f32, z])
-    });
+    let columns = Columns::back_projected(frame, config.roi.as_ref());
     let ratio = config.discontinuity_ratio;
     let breaks = Breaks::new(&columns.z, w, h, ratio);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
@@ -435,21 +421,41 @@ struct Columns {
 const LANES: usize = 4;
 
 impl Columns {
-    /// The columns of `count` pixels, `point(i)` each (None: no reading).
-    fn new(count: usize, point: impl Fn(usize) -> Option<[f32; 3]>) -> Columns {
+    /// The frame's readings back-projected, `Intrinsics::back_project`'s
+    /// arithmetic four pixels of a row at a time; NaN where there is no
+    /// reading (a depth not finite and positive) or the point is outside `roi`.
+    fn back_projected(frame: &Frame, roi: Option<&Roi>) -> Columns {
+        let (w, h) = (frame.width() as usize, frame.height() as usize);
+        let k = &frame.intrinsics;
+        let none = vec![f32::NAN; w * h + LANES];
         let mut columns = Columns {
-            x: Vec::with_capacity(count + LANES),
-            y: Vec::with_capacity(count + LANES),
-            z: Vec::with_capacity(count + LANES),
+            x: none.clone(),
+            y: none.clone(),
+            z: none,
         };
-        for i in 0..count {
-            let [x, y, z] = point(i).unwrap_or([f32::NAN; 3]);
-            columns.x.push(x);
-            columns.y.push(y);
-            columns.z.push(z);
-        }
-        for c in [&mut columns.x, &mut columns.y, &mut columns.z] {
-            c.extend(std::iter::repeat_n(f32::NAN, LANES));
+        let [cx, cy, fx, fy] = [k.cx, k.cy, k.fx, k.fy].map(f64x4::splat);
+        let lane = f64x4::from([0.0, 1.0, 2.0, 3.0]);
+        for v in 0..h {
+            let dy = f64x4::splat(v as f64) - cy;
+            for u0 in (0..w).step_by(LANES) {
+                let (i0, n) = (v * w + u0, (w - u0).min(LANES));
+                let depth: [f32; LANES] =
+                    std::array::from_fn(|l| if l < n { frame.depth[i0 + l] } else { 0.0 });
+                let z = f64x4::from(depth.map(f64::from));
+                let x = ((f64x4::splat(u0 as f64) + lane - cx) * z / fx).to_array();
+                let y = (dy * z / fy).to_array();
+                for l in 0..n {
+                    let z = depth[l];
+                    let valid = z.is_finite()
+                        && z > 0.0
+                        && roi.is_none_or(|roi| roi.contains([x[l], y[l], z as f64]));
+                    if valid {
+                        columns.x[i0 + l] = x[l] as f32;
+                        columns.y[i0 + l] = y[l] as f32;
+                        columns.z[i0 + l] = z;
+                    }
+                }
+            }
         }
         columns
     }
