@@ -100,22 +100,46 @@ impl GapHypothesis {
     }
 }
 
-/// The strip of a segment where the fingers would touch: |phi - s| <= w / 2.
-fn strip(
-    cloud: &Cloud,
-    seg: &Segment,
-    a: &Vector3<f64>,
-    f: &Vector3<f64>,
-    s: f64,
-    half_w: f64,
-) -> Vec<(f64, f64)> {
-    seg.pixels
-        .iter()
-        .filter_map(|&i| {
-            let d = cloud.point(i as usize).cast::<f64>() - seg.centroid;
-            ((d.dot(f) - s).abs() <= half_w).then(|| (d.dot(a), d.dot(&seg.normal)))
+/// A segment seen along one closing axis: a (in the segment's surface),
+/// f = n x a, and each of its points' (phi, alpha, nu) from the centroid
+/// (along f, a and n), shared by the hypotheses at every centre on the axis.
+struct AxisView {
+    closing: Vector3<f64>,
+    finger: Vector3<f64>,
+    coords: Vec<[f64; 3]>,
+}
+
+impl AxisView {
+    /// None where `closing` is (nearly) the segment's normal.
+    fn new(cloud: &Cloud, seg: &Segment, closing: Vector3<f64>) -> Option<AxisView> {
+        let closing = (closing - seg.normal * closing.dot(&seg.normal)).try_normalize(1e-9)?;
+        let finger = seg.normal.cross(&closing);
+        let coords = seg
+            .pixels
+            .iter()
+            .map(|&i| {
+                let d = cloud.point(i as usize).cast::<f64>() - seg.centroid;
+                [d.dot(&finger), d.dot(&closing), d.dot(&seg.normal)]
+            })
+            .collect();
+        Some(AxisView {
+            closing,
+            finger,
+            coords,
         })
-        .collect()
+    }
+
+    /// The strip where the fingers would touch, |phi - s| <= w / 2: its
+    /// point count, its extent along a and its top along n.
+    fn strip(&self, s: f64, half_w: f64) -> (usize, (f64, f64), f64) {
+        let start = (0, (f64::MAX, f64::MIN), f64::MIN);
+        self.coords
+            .iter()
+            .filter(|[phi, _, _]| (phi - s).abs() <= half_w)
+            .fold(start, |(n, (lo, hi), top), &[_, alpha, nu]| {
+                (n + 1, (lo.min(alpha), hi.max(alpha)), top.max(nu))
+            })
+    }
 }
 
 /// Centres along f: one in the middle of a short segment, else `count` spread
@@ -166,8 +190,11 @@ pub(crate) fn gap_hypotheses_on(
             (seg.major, seg.minor, seg.minor_extent),
         ];
         for (closing, along, extent) in axes {
+            let Some(view) = AxisView::new(cloud, seg, closing) else {
+                continue;
+            };
             for s in centre_offsets(extent, hand.finger_width, config.centres_per_axis) {
-                let Some(h) = hypothesis_at(cloud, seg, closing, along * s, support, hand, config)
+                let Some(h) = hypothesis_in(cloud, seg, &view, along * s, support, hand, config)
                 else {
                     continue;
                 };
@@ -202,17 +229,26 @@ pub fn hypothesis_at(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> Option<GapHypothesis> {
-    let closing = (closing - seg.normal * closing.dot(&seg.normal)).try_normalize(1e-9)?;
-    let finger = seg.normal.cross(&closing);
+    let view = AxisView::new(cloud, seg, closing)?;
+    hypothesis_in(cloud, seg, &view, offset, support, hand, config)
+}
+
+/// [`hypothesis_at`] with the closing axis's view of the segment made.
+fn hypothesis_in(
+    cloud: &Cloud,
+    seg: &Segment,
+    view: &AxisView,
+    offset: Vector3<f64>,
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+) -> Option<GapHypothesis> {
+    let (closing, finger) = (view.closing, view.finger);
     let s = offset.dot(&finger);
-    let pts = strip(cloud, seg, &closing, &finger, s, hand.finger_width / 2.0);
-    if pts.len() < config.min_line_points.max(3) {
+    let (count, (lo, hi), top) = view.strip(s, hand.finger_width / 2.0);
+    if count < config.min_line_points.max(3) {
         return None;
     }
-    let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-        (lo.min(p.0), hi.max(p.0))
-    });
-    let top = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
     let center = seg.centroid + finger * s + closing * ((lo + hi) / 2.0);
     let frame = HandleFrame {
         center,
