@@ -3,7 +3,7 @@
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
 use super::config::{DetectorConfig, Roi};
-use crate::geometry::eigen::{Symmetric3, Symmetric3x4};
+use crate::geometry::eigen::{Symmetric3, Symmetric3f64x4, Symmetric3x4};
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::Vector3;
 use wide::{f32x4, f64x4};
@@ -301,6 +301,7 @@ impl Batch {
 /// Standard error (rad) of the normal a plane fit to these moments gives:
 /// sqrt(lambda_min / (N lambda_mid)), the residual against the narrower
 /// in-plane spread; infinite where there are too few points to fit.
+#[cfg(test)]
 fn normal_error(m: &[f64; 10]) -> f64 {
     let n = m[0];
     if n < 6.0 {
@@ -313,6 +314,99 @@ fn normal_error(m: &[f64; 10]) -> f64 {
         return f64::INFINITY;
     }
     (min.max(0.0) / (n * mid)).sqrt()
+}
+
+/// Per lane, whether the normal error (sqrt(lambda_min / (N lambda_mid)),
+/// infinite where there are too few points to fit) of four neighbourhoods'
+/// moments exceeds `max_error`: the scalar [`covariance`] and eigenvalue
+/// steps in f64 lanes, the same operations each.
+fn too_uncertain(m: &[[f64; 10]; 4], max_error: f64) -> [bool; 4] {
+    let lane = |k: usize| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| m[l][k]));
+    let n = lane(0);
+    let inv = f64x4::ONE / n;
+    let (x, y, z) = (lane(1) * inv, lane(2) * inv, lane(3) * inv);
+    let cov = Symmetric3f64x4 {
+        xx: lane(4) * inv - x * x,
+        xy: lane(5) * inv - x * y,
+        xz: lane(6) * inv - x * z,
+        yy: lane(7) * inv - y * y,
+        yz: lane(8) * inv - y * z,
+        zz: lane(9) * inv - z * z,
+    };
+    let min = cov.smallest_eigenvalue();
+    let mid = cov.middle_eigenvalue(min);
+    let error = (min.max(f64x4::ZERO) / (n * mid)).sqrt();
+    let infinite = n.simd_lt(f64x4::splat(6.0)) | mid.simd_le(f64x4::ZERO);
+    let error = infinite.bitselect(f64x4::splat(f64::INFINITY), error);
+    let over = error.simd_gt(f64x4::splat(max_error)).to_bitmask();
+    std::array::from_fn(|l| over & (1 << l) != 0)
+}
+
+/// Up to four pixels next to a discontinuity whose small window's normal
+/// may be too uncertain, decided together: those that are get the full window.
+#[derive(Default)]
+struct Doubtful {
+    len: usize,
+    pixel: [usize; 4],
+    point: [Vector3<f32>; 4],
+    /// The full window, pixels [u0, u1) x [v0, v1).
+    window: [(usize, usize, usize, usize); 4],
+    /// The small window's moments.
+    moments: [[f64; 10]; 4],
+}
+
+/// What deciding a [`Doubtful`] pixel needs: the points, image width, surface
+/// ratio and the error a small window's normal may have.
+struct Explicit<'a> {
+    columns: &'a Columns,
+    width: usize,
+    ratio: f32,
+    max_error: f64,
+}
+
+impl Doubtful {
+    fn push(
+        &mut self,
+        (u, at): (usize, Vector3<f32>),
+        window: (usize, usize, usize, usize),
+        moments: [f64; 10],
+        sums: &Explicit,
+        (batch, normals, curvature): (&mut Batch, &mut [Vector3<f32>], &mut [f32]),
+    ) {
+        let k = self.len;
+        (self.pixel[k], self.point[k], self.window[k]) = (u, at, window);
+        self.moments[k] = moments;
+        self.len += 1;
+        if self.len == 4 {
+            self.decide(sums, (batch, normals, curvature));
+        }
+    }
+
+    fn decide(
+        &mut self,
+        sums: &Explicit,
+        (batch, normals, curvature): (&mut Batch, &mut [Vector3<f32>], &mut [f32]),
+    ) {
+        if self.len == 0 {
+            return;
+        }
+        // Empty lanes decide a copy of the first.
+        let lanes = std::array::from_fn(|l| self.moments[if l < self.len { l } else { 0 }]);
+        let over = too_uncertain(&lanes, sums.max_error);
+        for (l, &over) in over.iter().enumerate().take(self.len) {
+            let m = if over {
+                let (w, at) = (sums.width, self.point[l]);
+                sums.columns
+                    .moments_on_surface(w, self.window[l], at, sums.ratio)
+            } else {
+                self.moments[l]
+            };
+            if let Some(cov) = scatter_of(&m) {
+                batch.push(self.pixel[l], self.point[l], cov, normals, curvature);
+            }
+        }
+        self.len = 0;
+    }
 }
 
 /// Builds the cloud and its normals. Windows wholly on one surface (no
@@ -336,7 +430,12 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     // Rounded by + 0.5 and truncation (the value is positive; round() is a libm call).
     let radius_at =
         |z: f32| ((config.normal_radius * k.fx / z as f64 + 0.5) as usize).clamp(r_min, r_max);
-    let max_edge_error = (config.edge_normal_error_deg as f64).to_radians();
+    let sums = Explicit {
+        columns: &columns,
+        width: w,
+        ratio,
+        max_error: (config.edge_normal_error_deg as f64).to_radians(),
+    };
     // One row: each pixel's moments, then the normals four pixels at a time.
     let row = |v: usize,
                moments: &mut MomentRows,
@@ -344,6 +443,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
                curvature: &mut [f32]| {
         moments.advance_to((v + r_max + 1).min(h));
         let mut batch = Batch::default();
+        let mut doubtful = Doubtful::default();
         for u in 0..w {
             let i = v * w + u;
             let p = columns.point(i);
@@ -367,16 +467,18 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
                 );
                 let m = columns.moments_on_surface(w, win, p, ratio);
                 // (With r <= EDGE_RADIUS_PX the small window is the full one.)
-                if small < r && normal_error(&m) > max_edge_error {
-                    columns.moments_on_surface(w, (u0, v0, u1, v1), p, ratio)
-                } else {
-                    m
+                if small < r {
+                    let out = (&mut batch, &mut *normals, &mut *curvature);
+                    doubtful.push((u, p), (u0, v0, u1, v1), m, &sums, out);
+                    continue;
                 }
+                m
             };
             if let Some(cov) = scatter_of(&m) {
                 batch.push(u, p, cov, normals, curvature);
             }
         }
+        doubtful.decide(&sums, (&mut batch, &mut *normals, &mut *curvature));
         batch.flush(normals, curvature);
     };
     // Bands of rows, each walking its own table rows down from the top (the
@@ -601,6 +703,49 @@ mod tests {
             world_from_camera: None,
             support_plane: None,
         }
+    }
+
+    #[test]
+    fn four_lanes_judge_a_normal_uncertain_as_the_scalar_error_does() {
+        // Moments of seeded patches: noisy planes, thin lines, a few points,
+        // none; the thresholds include each patch's own error.
+        let mut state = 3u64;
+        let mut draw = || {
+            state = state.wrapping_add(crate::geometry::SPLITMIX_GAMMA);
+            crate::geometry::splitmix64(state) as f64 / u64::MAX as f64 - 0.5
+        };
+        let mut patches = Vec::new();
+        for k in 0..2000 {
+            let count = [0, 3, 5, 6, 7, 12, 49, 200][k % 8];
+            let (noise, thin) = (0.01 * draw().abs(), if k % 5 == 0 { 1e-4 } else { 1.0 });
+            let mut m = [0.0f64; 10];
+            for _ in 0..count {
+                let (x, y) = (0.02 * draw(), 0.02 * thin * draw());
+                let z = 0.3 * x - 0.2 * y + noise * draw();
+                let terms = [1.0, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z];
+                for (sum, t) in m.iter_mut().zip(terms) {
+                    *sum += t;
+                }
+            }
+            patches.push(m);
+        }
+        let mut verdicts = [0usize; 2];
+        for group in patches.chunks(4) {
+            let lanes: [[f64; 10]; 4] = std::array::from_fn(|l| group[l % group.len()]);
+            for max in [
+                1f64.to_radians(),
+                normal_error(&lanes[0]),
+                0.0,
+                f64::INFINITY,
+            ] {
+                let over = too_uncertain(&lanes, max);
+                for (l, m) in lanes.iter().enumerate() {
+                    assert_eq!(over[l], normal_error(m) > max, "{m:?} at {max}");
+                    verdicts[usize::from(over[l])] += 1;
+                }
+            }
+        }
+        assert!(verdicts[0] > 1000 && verdicts[1] > 1000, "{verdicts:?}");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! must cost a few hundred flops, not an iterative solver.
 
 use nalgebra::{Matrix3, Vector2, Vector3};
-use wide::f32x4;
+use wide::{f32x4, f64x4};
 
 /// A symmetric 3x3 matrix by its six distinct entries (a scatter matrix).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -195,6 +195,78 @@ impl Symmetric3x4 {
     }
 }
 
+/// Four symmetric 3x3 matrices side by side in f64 lanes: [`Symmetric3`]'s
+/// eigenvalue methods with the same operations per lane, so the same bits.
+#[derive(Clone, Copy, Debug)]
+pub struct Symmetric3f64x4 {
+    pub xx: f64x4,
+    pub xy: f64x4,
+    pub xz: f64x4,
+    pub yy: f64x4,
+    pub yz: f64x4,
+    pub zz: f64x4,
+}
+
+impl Symmetric3f64x4 {
+    pub fn new(m: [Symmetric3; 4]) -> Symmetric3f64x4 {
+        let lanes = |f: fn(&Symmetric3) -> f64| f64x4::from(m.map(|a| f(&a)));
+        Symmetric3f64x4 {
+            xx: lanes(|a| a.xx),
+            xy: lanes(|a| a.xy),
+            xz: lanes(|a| a.xz),
+            yy: lanes(|a| a.yy),
+            yz: lanes(|a| a.yz),
+            zz: lanes(|a| a.zz),
+        }
+    }
+
+    pub fn trace(&self) -> f64x4 {
+        self.xx + self.yy + self.zz
+    }
+
+    fn minors(&self) -> f64x4 {
+        self.xx * self.yy - self.xy * self.xy + self.xx * self.zz - self.xz * self.xz
+            + self.yy * self.zz
+            - self.yz * self.yz
+    }
+
+    fn determinant(&self) -> f64x4 {
+        self.xx * (self.yy * self.zz - self.yz * self.yz)
+            - self.xy * (self.xy * self.zz - self.yz * self.xz)
+            + self.xz * (self.xy * self.yz - self.yy * self.xz)
+    }
+
+    /// Per lane, [`Symmetric3::smallest_eigenvalue`]: the same three Newton
+    /// steps, a lane stopping where the scalar loop breaks.
+    pub fn smallest_eigenvalue(&self) -> f64x4 {
+        let (tr, c2, det) = (self.trace(), self.minors(), self.determinant());
+        let (zero, two, minus_three) = (f64x4::ZERO, f64x4::splat(2.0), f64x4::splat(-3.0));
+        let (mut x, mut going) = (zero, zero.simd_eq(zero));
+        for _ in 0..3 {
+            let p = ((-x + tr) * x - c2) * x + det;
+            let dp = (minus_three * x + two * tr) * x - c2;
+            // The scalar loop breaks on dp >= 0 (not on NaN), then on a
+            // step that is not finite or does not rise.
+            going &= !dp.simd_ge(zero);
+            let next = x - p / dp;
+            going &= next.is_finite() & !next.simd_le(x);
+            x = going.bitselect(next, x);
+        }
+        x
+    }
+
+    /// Per lane, [`Symmetric3::middle_eigenvalue`].
+    pub fn middle_eigenvalue(&self, smallest: f64x4) -> f64x4 {
+        let s = self.trace() - smallest;
+        let p = self.minors() - smallest * s;
+        let root = (s * s - f64x4::splat(4.0) * p).max(f64x4::ZERO).sqrt();
+        let larger = s + root;
+        larger
+            .simd_gt(f64x4::ZERO)
+            .bitselect(f64x4::splat(2.0) * p / larger, f64x4::ZERO)
+    }
+}
+
 impl From<&Matrix3<f64>> for Symmetric3 {
     /// The upper triangle of `a`.
     fn from(a: &Matrix3<f64>) -> Symmetric3 {
@@ -273,6 +345,56 @@ mod tests {
         }
         // Rank one: every row cross product vanishes, so there is no normal.
         assert!(vector[0][3].is_nan());
+    }
+
+    #[test]
+    fn four_f64_lanes_give_the_scalar_eigenvalues_to_the_bit() {
+        // Scatters of planes, curved patches, near-degenerate and degenerate
+        // ones (the Newton loop's early exits), and seeded random ones.
+        let mut state = 7u64;
+        let mut draw = || {
+            state = state.wrapping_add(crate::geometry::SPLITMIX_GAMMA);
+            crate::geometry::splitmix64(state) as f64 / u64::MAX as f64 - 0.5
+        };
+        let mut cases = vec![
+            Symmetric3::from(&Matrix3::new(
+                4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01,
+            )),
+            Symmetric3::from(&Matrix3::new(1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)),
+            Symmetric3::from(&Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1e-7)),
+            Symmetric3::default(),
+            Symmetric3 {
+                xx: f64::NAN,
+                ..Symmetric3::default()
+            },
+            Symmetric3 {
+                xx: 1.0,
+                yy: -1.0,
+                ..Symmetric3::default()
+            },
+        ];
+        for _ in 0..4000 {
+            // A scatter of a random spread: A A^T, sometimes flattened.
+            let a = Matrix3::from_fn(|_, _| draw());
+            let flat = if draw() > 0.0 { 1e-3 } else { 1.0 };
+            let a = a * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, flat));
+            cases.push(Symmetric3::from(&(a * a.transpose())));
+        }
+        for group in cases.chunks(4) {
+            let lanes: [Symmetric3; 4] = std::array::from_fn(|l| group[l % group.len()]);
+            let wide = Symmetric3f64x4::new(lanes);
+            let smallest = wide.smallest_eigenvalue();
+            let middle = wide.middle_eigenvalue(smallest).to_array();
+            for (l, m) in lanes.iter().enumerate() {
+                let s = m.smallest_eigenvalue();
+                assert_eq!(smallest.to_array()[l].to_bits(), s.to_bits(), "{m:?}");
+                assert_eq!(
+                    middle[l].to_bits(),
+                    m.middle_eigenvalue(s).to_bits(),
+                    "{m:?}"
+                );
+            }
+        }
     }
 
     #[test]
