@@ -3,7 +3,9 @@
 //! organized neighbourhood, never mixing points across a depth discontinuity.
 
 use super::config::{DetectorConfig, Roi};
-use crate::geometry::eigen::{Symmetric3, Symmetric3f64x4, Symmetric3x4};
+#[cfg(test)]
+use crate::geometry::eigen::Symmetric3;
+use crate::geometry::eigen::Symmetric3f64x4;
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::Vector3;
 use wide::{f32x4, f64x4};
@@ -223,6 +225,7 @@ impl<'a> MomentRows<'a> {
 }
 
 /// Scatter matrix of the points the moments sum (m[0] > 0).
+#[cfg(test)]
 fn covariance(m: &[f64; 10]) -> Symmetric3 {
     let inv = 1.0 / m[0];
     let (x, y, z) = (m[1] * inv, m[2] * inv, m[3] * inv);
@@ -236,15 +239,23 @@ fn covariance(m: &[f64; 10]) -> Symmetric3 {
     }
 }
 
-/// The scatter of a neighbourhood that can have a normal: at least six
-/// points with a positive, finite spread.
-fn scatter_of(m: &[f64; 10]) -> Option<Symmetric3> {
-    if m[0] < 6.0 {
-        return None;
-    }
-    let cov = covariance(m);
-    let trace = cov.trace();
-    (trace > 0.0 && trace.is_finite()).then_some(cov)
+/// The point counts and scatter matrices of four neighbourhoods' moments,
+/// side by side: per lane, 1 / N, the means, and the second moments over N
+/// less the means' products.
+fn covariance_lanes(m: &[[f64; 10]; 4]) -> (f64x4, Symmetric3f64x4) {
+    let lane = |k: usize| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| m[l][k]));
+    let n = lane(0);
+    let inv = f64x4::ONE / n;
+    let (x, y, z) = (lane(1) * inv, lane(2) * inv, lane(3) * inv);
+    let cov = Symmetric3f64x4 {
+        xx: lane(4) * inv - x * x,
+        xy: lane(5) * inv - x * y,
+        xz: lane(6) * inv - x * z,
+        yy: lane(7) * inv - y * y,
+        yz: lane(8) * inv - y * z,
+        zz: lane(9) * inv - z * z,
+    };
+    (n, cov)
 }
 
 /// Up to four pixels of a row waiting for their normals, solved together.
@@ -253,7 +264,8 @@ struct Batch {
     len: usize,
     pixel: [usize; 4],
     point: [Vector3<f32>; 4],
-    scatter: [Symmetric3; 4],
+    /// Their neighbourhoods' moments.
+    moments: [[f64; 10]; 4],
 }
 
 impl Batch {
@@ -261,12 +273,12 @@ impl Batch {
         &mut self,
         u: usize,
         at: Vector3<f32>,
-        scatter: Symmetric3,
+        moments: [f64; 10],
         normals: &mut [Vector3<f32>],
         curvature: &mut [f32],
     ) {
         (self.pixel[self.len], self.point[self.len]) = (u, at);
-        self.scatter[self.len] = scatter;
+        self.moments[self.len] = moments;
         self.len += 1;
         if self.len == 4 {
             self.flush(normals, curvature);
@@ -274,16 +286,23 @@ impl Batch {
     }
 
     /// Each pixel's normal (facing the camera at the origin) and curvature:
-    /// the smallest eigenvector and eigenvalue of its scatter scaled to trace 1.
+    /// the smallest eigenvector and eigenvalue of its scatter scaled to trace
+    /// 1, where the neighbourhood can have one (at least six points with a
+    /// positive, finite spread).
     fn flush(&mut self, normals: &mut [Vector3<f32>], curvature: &mut [f32]) {
         if self.len == 0 {
             return;
         }
         // Empty lanes solve a copy of the first.
-        let lanes = std::array::from_fn(|l| self.scatter[if l < self.len { l } else { 0 }]);
-        let (smallest, vector) = Symmetric3x4::of_unit_trace(lanes).smallest_eigenpair();
+        let lanes = std::array::from_fn(|l| self.moments[if l < self.len { l } else { 0 }]);
+        let (n, cov) = covariance_lanes(&lanes);
+        let trace = cov.trace();
+        let zero = f64x4::ZERO;
+        let spread = !n.simd_lt(f64x4::splat(6.0)) & trace.simd_gt(zero) & trace.is_finite();
+        let spread = spread.to_bitmask();
+        let (smallest, vector) = cov.unit_trace().smallest_eigenpair();
         let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
-        for l in 0..self.len {
+        for l in (0..self.len).filter(|l| spread & (1 << l) != 0) {
             let mut n = Vector3::new(vector[0][l], vector[1][l], vector[2][l]);
             let u = self.pixel[l];
             if n.x.is_finite() {
@@ -321,18 +340,7 @@ fn normal_error(m: &[f64; 10]) -> f64 {
 /// moments exceeds `max_error`: the scalar [`covariance`] and eigenvalue
 /// steps in f64 lanes, the same operations each.
 fn too_uncertain(m: &[[f64; 10]; 4], max_error: f64) -> [bool; 4] {
-    let lane = |k: usize| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| m[l][k]));
-    let n = lane(0);
-    let inv = f64x4::ONE / n;
-    let (x, y, z) = (lane(1) * inv, lane(2) * inv, lane(3) * inv);
-    let cov = Symmetric3f64x4 {
-        xx: lane(4) * inv - x * x,
-        xy: lane(5) * inv - x * y,
-        xz: lane(6) * inv - x * z,
-        yy: lane(7) * inv - y * y,
-        yz: lane(8) * inv - y * z,
-        zz: lane(9) * inv - z * z,
-    };
+    let (n, cov) = covariance_lanes(m);
     let min = cov.smallest_eigenvalue();
     let mid = cov.middle_eigenvalue(min);
     let error = (min.max(f64x4::ZERO) / (n * mid)).sqrt();
@@ -401,9 +409,7 @@ impl Doubtful {
             } else {
                 self.moments[l]
             };
-            if let Some(cov) = scatter_of(&m) {
-                batch.push(self.pixel[l], self.point[l], cov, normals, curvature);
-            }
+            batch.push(self.pixel[l], self.point[l], m, normals, curvature);
         }
         self.len = 0;
     }
@@ -474,9 +480,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
                 }
                 m
             };
-            if let Some(cov) = scatter_of(&m) {
-                batch.push(u, p, cov, normals, curvature);
-            }
+            batch.push(u, p, m, normals, curvature);
         }
         doubtful.decide(&sums, (&mut batch, &mut *normals, &mut *curvature));
         batch.flush(normals, curvature);

@@ -134,20 +134,7 @@ impl Symmetric3x4 {
     /// Four matrices, each scaled to trace 1 (a scatter matrix's shape,
     /// whose eigenvalues are then fractions of the spread and fit f32).
     pub fn of_unit_trace(m: [Symmetric3; 4]) -> Symmetric3x4 {
-        let scale: [f64; 4] = std::array::from_fn(|l| 1.0 / m[l].trace());
-        let lanes = |f: fn(&Symmetric3) -> f64| {
-            f32x4::from(std::array::from_fn::<f32, 4, _>(|l| {
-                (f(&m[l]) * scale[l]) as f32
-            }))
-        };
-        Symmetric3x4 {
-            xx: lanes(|a| a.xx),
-            xy: lanes(|a| a.xy),
-            xz: lanes(|a| a.xz),
-            yy: lanes(|a| a.yy),
-            yz: lanes(|a| a.yz),
-            zz: lanes(|a| a.zz),
-        }
+        Symmetric3f64x4::new(m).unit_trace()
     }
 
     /// Per lane, [`Symmetric3::smallest_eigenvalue`] (the same three Newton
@@ -222,6 +209,21 @@ impl Symmetric3f64x4 {
 
     pub fn trace(&self) -> f64x4 {
         self.xx + self.yy + self.zz
+    }
+
+    /// Each matrix scaled to trace 1 (times 1 / trace, in f64), in f32 lanes:
+    /// [`Symmetric3x4::of_unit_trace`].
+    pub fn unit_trace(&self) -> Symmetric3x4 {
+        let scale = f64x4::ONE / self.trace();
+        let f32_lanes = |a: f64x4| f32x4::from((a * scale).to_array().map(|v| v as f32));
+        Symmetric3x4 {
+            xx: f32_lanes(self.xx),
+            xy: f32_lanes(self.xy),
+            xz: f32_lanes(self.xz),
+            yy: f32_lanes(self.yy),
+            yz: f32_lanes(self.yz),
+            zz: f32_lanes(self.zz),
+        }
     }
 
     fn minors(&self) -> f64x4 {
