@@ -713,11 +713,7 @@ mod tests {
     fn four_lanes_judge_a_normal_uncertain_as_the_scalar_error_does() {
         // Moments of seeded patches: noisy planes, thin lines, a few points,
         // none; the thresholds include each patch's own error.
-        let mut state = 3u64;
-        let mut draw = || {
-            state = state.wrapping_add(crate::geometry::SPLITMIX_GAMMA);
-            crate::geometry::splitmix64(state) as f64 / u64::MAX as f64 - 0.5
-        };
+        let mut draw = crate::geometry::centred_draws(3);
         let mut patches = Vec::new();
         for k in 0..2000 {
             let count = [0, 3, 5, 6, 7, 12, 49, 200][k % 8];

@@ -353,11 +353,7 @@ mod tests {
     fn four_f64_lanes_give_the_scalar_eigenvalues_to_the_bit() {
         // Scatters of planes, curved patches, near-degenerate and degenerate
         // ones (the Newton loop's early exits), and seeded random ones.
-        let mut state = 7u64;
-        let mut draw = || {
-            state = state.wrapping_add(crate::geometry::SPLITMIX_GAMMA);
-            crate::geometry::splitmix64(state) as f64 / u64::MAX as f64 - 0.5
-        };
+        let mut draw = crate::geometry::centred_draws(7);
         let mut cases = vec![
             Symmetric3::from(&Matrix3::new(
                 4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01,

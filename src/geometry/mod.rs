@@ -60,6 +60,16 @@ pub fn splitmix64(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Seeded draws in [-0.5, 0.5] from a SplitMix64 stream: the tests' random inputs.
+#[cfg(test)]
+pub(crate) fn centred_draws(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_add(SPLITMIX_GAMMA);
+        splitmix64(state) as f64 / u64::MAX as f64 - 0.5
+    }
+}
+
 /// The pose of a camera in OpenCV axes (x right, y down, z forward) from a
 /// MuJoCo camera frame (x right, y up, looking along -z): both flip y and z.
 pub fn world_from_camera_opencv(pos: [f64; 3], rot_row_major: [f64; 9]) -> Isometry3<f64> {
