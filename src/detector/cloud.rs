@@ -336,9 +336,10 @@ fn normal_error(m: &[f64; 10]) -> f64 {
 }
 
 /// Per lane, whether the normal error (sqrt(lambda_min / (N lambda_mid)),
-/// infinite where there are too few points to fit) of four neighbourhoods'
-/// moments exceeds `max_error`: the scalar [`covariance`] and eigenvalue
-/// steps in f64 lanes, the same operations each.
+/// the residual against the narrower in-plane spread; infinite where there
+/// are too few points to fit) of four neighbourhoods' moments exceeds
+/// `max_error`: the scalar steps in f64 lanes, the same operations each (a
+/// test holds it to the scalar `normal_error`).
 fn too_uncertain(m: &[[f64; 10]; 4], max_error: f64) -> [bool; 4] {
     let (n, cov) = covariance_lanes(m);
     let min = cov.smallest_eigenvalue();
