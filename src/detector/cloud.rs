@@ -73,36 +73,23 @@ impl Cloud {
     #[cfg(test)]
     pub(crate) fn of_depths(k: Intrinsics, depth: impl Fn(usize, usize) -> f64) -> Cloud {
         let (w, h) = (k.width as usize, k.height as usize);
-        let points: Vec<Vector3<f32>> = (0..w * h)
-            .map(|i| {
-                let (u, v) = (i % w, i / w);
-                let z = depth(u, v);
-                Vector3::new(
-                    ((u as f64 - k.cx) / k.fx * z) as f32,
-                    ((v as f64 - k.cy) / k.fy * z) as f32,
-                    z as f32,
-                )
-            })
-            .collect();
+        let point = |i: usize| {
+            let (u, v) = (i % w, i / w);
+            let z = depth(u, v);
+            [
+                ((u as f64 - k.cx) / k.fx * z) as f32,
+                ((v as f64 - k.cy) / k.fy * z) as f32,
+                z as f32,
+            ]
+        };
+        let xyz = [0, 1, 2].map(|c| (0..w * h).map(|i| point(i)[c]).collect());
         let none = vec![Vector3::repeat(f32::NAN); w * h];
-        Cloud::new((w, h), k, &points, none, vec![f32::NAN; w * h])
+        Cloud::new((w, h), k, xyz, none, vec![f32::NAN; w * h])
     }
 
-    /// A cloud of these points, normals and curvatures (row-major, `width` a row).
+    /// A cloud of these points (x, y, z arrays), normals and curvatures
+    /// (row-major, `width` a row).
     pub fn new(
-        dims: (usize, usize),
-        intrinsics: Intrinsics,
-        points: &[Vector3<f32>],
-        normals: Vec<Vector3<f32>>,
-        curvature: Vec<f32>,
-    ) -> Cloud {
-        let column = |c: usize| points.iter().map(|p| p[c]).collect();
-        let xyz = [column(0), column(1), column(2)];
-        Cloud::assemble(dims, intrinsics, xyz, normals, curvature)
-    }
-
-    /// [`Cloud::new`] with the points as coordinate arrays.
-    fn assemble(
         (width, height): (usize, usize),
         intrinsics: Intrinsics,
         [x, y, depth]: [Vec<f32>; 3],
@@ -513,7 +500,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
         c.truncate(w * h);
         c
     });
-    Cloud::assemble((w, h), *k, xyz, normals, curvature)
+    Cloud::new((w, h), *k, xyz, normals, curvature)
 }
 
 /// The points as three coordinate arrays (NaN where there is no reading),
