@@ -46,59 +46,42 @@ pub struct Segmentation {
 pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
     let (w, h) = (cloud.width, cloud.height);
     let n = w * h;
-    let cos_smooth = config.smoothness_deg.to_radians().cos();
-    // Seeds in ascending curvature: a counting sort on a fine quantisation is
-    // exact enough for the order and linear in the pixel count.
-    const BUCKETS: usize = 4096;
-    let bucket = |c: f32| ((c * 3.0).clamp(0.0, 1.0) * (BUCKETS - 1) as f32) as usize;
-    let mut counts = vec![0usize; BUCKETS + 1];
-    for i in 0..n {
-        if cloud.has_normal(i) {
-            counts[bucket(cloud.curvature[i]) + 1] += 1;
-        }
-    }
-    for b in 0..BUCKETS {
-        counts[b + 1] += counts[b];
-    }
-    let mut order = vec![0u32; counts[BUCKETS]];
-    for i in 0..n {
-        if cloud.has_normal(i) {
-            let b = bucket(cloud.curvature[i]);
-            order[counts[b]] = i as u32;
-            counts[b] += 1;
-        }
-    }
-
+    let order = seed_order(cloud);
+    let mut steps = region_steps(cloud, config);
     let mut labels = vec![UNSEGMENTED; n];
-    let mut visited = vec![false; n];
     let mut segments = Vec::new();
     let mut stack = Vec::new();
     let mut members = Vec::new();
     for &seed in &order {
         let seed = seed as usize;
-        if visited[seed] {
+        if steps[seed] & VISITED != 0 {
             continue;
         }
-        visited[seed] = true;
+        steps[seed] |= VISITED;
         members.clear();
         members.push(seed as u32);
         stack.clear();
         stack.push(seed);
         while let Some(cur) = stack.pop() {
-            let (nc, zc) = (cloud.normals[cur], cloud.depth[cur]);
-            for nb in crate::geometry::neighbours4(cur, w, h) {
-                if visited[nb]
-                    || !cloud.has_normal(nb)
-                    || !same_surface(zc, cloud.depth[nb], config.discontinuity_ratio)
-                {
+            let open = steps[cur];
+            // neighbours4's order: left, right, up, down (an index off the
+            // grid has its side closed).
+            let sides = [
+                (LEFT, cur.wrapping_sub(1)),
+                (RIGHT, cur + 1),
+                (UP, cur.wrapping_sub(w)),
+                (DOWN, cur + w),
+            ];
+            for (side, nb) in sides {
+                if open & side == 0 {
                     continue;
                 }
-                if nc.dot(&cloud.normals[nb]) < cos_smooth {
+                if steps[nb] & VISITED != 0 {
                     continue;
                 }
-                visited[nb] = true;
+                steps[nb] |= VISITED;
                 members.push(nb as u32);
-                if cloud.curvature[nb] < config.curvature_threshold {
+                if steps[nb] & SEED != 0 {
                     stack.push(nb);
                 }
             }
@@ -120,6 +103,104 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
     Segmentation { labels, segments }
 }
 
+/// The pixels with a normal in ascending curvature, ties in pixel order: a
+/// counting sort on a fine quantisation, exact enough for the order and
+/// linear in the pixel count. Four quarters of the image are counted side by
+/// side, each with its own counters, so that a run of pixels in one bucket
+/// (a flat surface) does not wait on one counter.
+fn seed_order(cloud: &Cloud) -> Vec<u32> {
+    const BUCKETS: usize = 4096;
+    const QUARTERS: usize = 4;
+    const NONE: u16 = u16::MAX;
+    let n = cloud.len();
+    let quarter = n.div_ceil(QUARTERS);
+    // keys[k][q]: the bucket of pixel q quarter + k.
+    let mut keys = vec![[NONE; QUARTERS]; quarter];
+    for (k, ks) in keys.iter_mut().enumerate() {
+        for (q, key) in ks.iter_mut().enumerate() {
+            let i = q * quarter + k;
+            if i < n && cloud.has_normal(i) {
+                let c = (cloud.curvature[i] * 3.0).clamp(0.0, 1.0);
+                *key = (c * (BUCKETS - 1) as f32) as u16;
+            }
+        }
+    }
+    // Per bucket and quarter: the count, then where the next pixel goes.
+    let mut next = vec![[0u32; QUARTERS]; BUCKETS];
+    for ks in &keys {
+        for (q, &key) in ks.iter().enumerate() {
+            if key != NONE {
+                next[key as usize][q] += 1;
+            }
+        }
+    }
+    let mut total = 0;
+    for slot in next.iter_mut().flatten() {
+        (*slot, total) = (total, total + *slot);
+    }
+    let mut order = vec![0u32; total as usize];
+    for (k, ks) in keys.iter().enumerate() {
+        for (q, &key) in ks.iter().enumerate() {
+            if key != NONE {
+                let slot = &mut next[key as usize][q];
+                order[*slot as usize] = (q * quarter + k) as u32;
+                *slot += 1;
+            }
+        }
+    }
+    order
+}
+
+/// [`region_steps`] bits: a region at the pixel may grow to its left, right,
+/// upper or lower neighbour; the pixel may seed growth (curvature below the
+/// threshold); it has joined a region.
+const LEFT: u8 = 1;
+const RIGHT: u8 = 2;
+const UP: u8 = 4;
+const DOWN: u8 = 8;
+const SEED: u8 = 16;
+const VISITED: u8 = 32;
+
+/// Per pixel, the 4-neighbours a region holding it may take in: both have a
+/// normal, the depths lie on one surface and the normals are within
+/// `smoothness_deg` (each test symmetric, so one per pixel pair), and whether
+/// its curvature lets it seed. Growing then reads one byte a pixel.
+fn region_steps(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
+    let (w, h) = (cloud.width, cloud.height);
+    let cos_smooth = config.smoothness_deg.to_radians().cos();
+    let ratio = config.discontinuity_ratio;
+    // Branch-free, so that whole rows go through in vector lanes.
+    let joins = |i: usize, j: usize| {
+        let (zi, zj) = (cloud.depth[i], cloud.depth[j]);
+        let (ni, nj) = (cloud.normals[i], cloud.normals[j]);
+        ni.x.is_finite()
+            & nj.x.is_finite()
+            & same_surface(zi, zj, ratio)
+            & (ni.dot(&nj) >= cos_smooth)
+    };
+    let mut steps = vec![0u8; w * h];
+    for v in 0..h {
+        let row = v * w;
+        for (i, step) in steps.iter_mut().enumerate().skip(row).take(w) {
+            let seed = cloud.has_normal(i) & (cloud.curvature[i] < config.curvature_threshold);
+            *step |= SEED * u8::from(seed);
+        }
+        for i in row..row + w - 1 {
+            let join = u8::from(joins(i, i + 1));
+            steps[i] |= RIGHT * join;
+            steps[i + 1] |= LEFT * join;
+        }
+        if v + 1 < h {
+            for i in row..row + w {
+                let join = u8::from(joins(i, i + w));
+                steps[i] |= DOWN * join;
+                steps[i + w] |= UP * join;
+            }
+        }
+    }
+    steps
+}
+
 /// Normals near a crease mix both faces, so growing stops a few pixels short
 /// of a box's edge. Planar segments take back the unsegmented pixels next to
 /// them that lie on their plane (within `plane_tolerance`) and on their
@@ -135,12 +216,14 @@ fn snap_to_planes(
     for (id, pixels) in segments.iter_mut().enumerate() {
         let id = id as u32;
         let n = pixels.len() as f32;
-        let centroid = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
-            acc + cloud.point(i as usize)
-        }) / n;
-        let normal = pixels.iter().fold(Vector3::<f32>::zeros(), |acc, &i| {
-            acc + cloud.normals[i as usize]
-        });
+        let (sum, normal) = pixels.iter().fold(
+            (Vector3::<f32>::zeros(), Vector3::<f32>::zeros()),
+            |(sum, normal), &i| {
+                let i = i as usize;
+                (sum + cloud.point(i), normal + cloud.normals[i])
+            },
+        );
+        let centroid = sum / n;
         let Some(normal) = normal.try_normalize(1e-9) else {
             continue;
         };
@@ -267,5 +350,70 @@ fn describe(
         minor,
         major_extent,
         minor_extent,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensor::Intrinsics;
+
+    #[test]
+    fn a_region_steps_exactly_where_both_neighbours_have_normals_on_one_smooth_surface() {
+        // A plane with a raised block (a depth step), a hole, a crease of
+        // tilted normals and a high-curvature stripe.
+        let k = Intrinsics {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 20.0,
+            cy: 15.0,
+            width: 40,
+            height: 30,
+        };
+        let mut cloud = Cloud::of_depths(k, |u, v| match (u, v) {
+            (10..20, 5..15) => 0.5,
+            (30..33, 20..23) => f64::NAN,
+            _ => 0.6,
+        });
+        for i in 0..cloud.len() {
+            let u = i % 40;
+            let tilt = if u >= 25 { 0.2 } else { 0.0 };
+            if cloud.is_valid(i) {
+                cloud.normals[i] = Vector3::new(tilt, 0.0, -1.0).normalize();
+                cloud.curvature[i] = if u == 5 { 0.2 } else { 0.001 };
+            }
+        }
+        let config = DetectorConfig::default();
+        let steps = region_steps(&cloud, &config);
+        let cos = config.smoothness_deg.to_radians().cos();
+        let joins = |i: usize, j: usize| {
+            cloud.has_normal(i)
+                && cloud.has_normal(j)
+                && same_surface(cloud.depth[i], cloud.depth[j], config.discontinuity_ratio)
+                && cloud.normals[i].dot(&cloud.normals[j]) >= cos
+        };
+        let mut open = [0usize; 2];
+        for (i, &step) in steps.iter().enumerate() {
+            let (u, v) = (i % 40, i / 40);
+            let sides = [
+                (LEFT, u > 0, i.wrapping_sub(1)),
+                (RIGHT, u + 1 < 40, i + 1),
+                (UP, v > 0, i.wrapping_sub(40)),
+                (DOWN, v + 1 < 30, i + 40),
+            ];
+            for (side, inside, j) in sides {
+                let expected = inside && joins(i, j);
+                assert_eq!(
+                    steps[i] & side != 0,
+                    expected,
+                    "pixel ({u}, {v}), side {side}"
+                );
+                open[usize::from(expected)] += 1;
+            }
+            let seed = cloud.has_normal(i) && cloud.curvature[i] < config.curvature_threshold;
+            assert_eq!(step & SEED != 0, seed, "pixel ({u}, {v})");
+        }
+        // The step, the crease and the hole close sides; most stay open.
+        assert!(open[0] > 100 && open[1] > 3000, "{open:?}");
     }
 }
