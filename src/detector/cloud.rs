@@ -8,7 +8,7 @@ use crate::geometry::eigen::Symmetric3;
 use crate::geometry::eigen::Symmetric3f64x4;
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::Vector3;
-use wide::{f32x4, f64x4};
+use wide::{f32x8, f64x4};
 
 /// The organized point cloud of a frame and its differential geometry.
 #[derive(Clone, Debug)]
@@ -338,6 +338,16 @@ fn too_uncertain(m: &[[f64; 10]; 4], max_error: f64) -> [bool; 4] {
     std::array::from_fn(|l| over & (1 << l) != 0)
 }
 
+/// A window of pixels [u0, u1) x [v0, v1).
+type Window = (usize, usize, usize, usize);
+
+/// An explicit sum to take: the window, and the point whose surface it keeps.
+#[derive(Clone, Copy, Debug)]
+struct OnSurface {
+    window: Window,
+    at: Vector3<f32>,
+}
+
 /// Up to four pixels next to a discontinuity whose small window's normal
 /// may be too uncertain, decided together: those that are get the full window.
 #[derive(Default)]
@@ -345,8 +355,8 @@ struct Doubtful {
     len: usize,
     pixel: [usize; 4],
     point: [Vector3<f32>; 4],
-    /// The full window, pixels [u0, u1) x [v0, v1).
-    window: [(usize, usize, usize, usize); 4],
+    /// The full window.
+    window: [Window; 4],
     /// The small window's moments.
     moments: [[f64; 10]; 4],
 }
@@ -364,7 +374,7 @@ impl Doubtful {
     fn push(
         &mut self,
         (u, at): (usize, Vector3<f32>),
-        window: (usize, usize, usize, usize),
+        window: Window,
         moments: [f64; 10],
         sums: &Explicit,
         (batch, normals, curvature): (&mut Batch, &mut [Vector3<f32>], &mut [f32]),
@@ -389,11 +399,29 @@ impl Doubtful {
         // Empty lanes decide a copy of the first.
         let lanes = std::array::from_fn(|l| self.moments[if l < self.len { l } else { 0 }]);
         let over = too_uncertain(&lanes, sums.max_error);
+        let mut full = [OnSurface {
+            window: (0, 0, 0, 0),
+            at: Vector3::zeros(),
+        }; 4];
+        let mut count = 0;
+        for l in (0..self.len).filter(|&l| over[l]) {
+            full[count] = OnSurface {
+                window: self.window[l],
+                at: self.point[l],
+            };
+            count += 1;
+        }
+        let mut full_moments = [[0.0; 10]; 4];
+        sums.columns.moments_on_surfaces(
+            sums.width,
+            sums.ratio,
+            &full[..count],
+            &mut full_moments[..count],
+        );
+        let mut taken = full_moments.iter();
         for (l, &over) in over.iter().enumerate().take(self.len) {
             let m = if over {
-                let (w, at) = (sums.width, self.point[l]);
-                sums.columns
-                    .moments_on_surface(w, self.window[l], at, sums.ratio)
+                *taken.next().expect("one full window per uncertain pixel")
             } else {
                 self.moments[l]
             };
@@ -401,6 +429,16 @@ impl Doubtful {
         }
         self.len = 0;
     }
+}
+
+/// A row's pixels next to a discontinuity, their small windows' sums taken
+/// together once the row is scanned: the pixel, its point, and its full
+/// window where the small one's normal may be too uncertain.
+#[derive(Default)]
+struct NearEdges {
+    pixels: Vec<(usize, Vector3<f32>, Option<Window>)>,
+    small: Vec<OnSurface>,
+    moments: Vec<[f64; 10]>,
 }
 
 /// Builds the cloud and its normals. Windows wholly on one surface (no
@@ -432,12 +470,13 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     };
     // One row: each pixel's moments, then the normals four pixels at a time.
     let row = |v: usize,
-               moments: &mut MomentRows,
+               (moments, near): (&mut MomentRows, &mut NearEdges),
                normals: &mut [Vector3<f32>],
                curvature: &mut [f32]| {
         moments.advance_to((v + r_max + 1).min(h));
         let mut batch = Batch::default();
-        let mut doubtful = Doubtful::default();
+        near.pixels.clear();
+        near.small.clear();
         for u in 0..w {
             let i = v * w + u;
             let p = columns.point(i);
@@ -447,28 +486,35 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
             let r = radius_at(p.z);
             let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
             let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
-            let m = if breaks.none_in(u0, v0, u1, v1) {
-                moments.window(u0, v0, u1, v1)
-            } else {
-                // Near a discontinuity: explicit sums on this surface only, over a
-                // small window, or the full one where its normal is too uncertain.
-                let small = r.min(EDGE_RADIUS_PX);
-                let win = (
-                    u.saturating_sub(small),
-                    v.saturating_sub(small),
-                    (u + small + 1).min(w),
-                    (v + small + 1).min(h),
-                );
-                let m = columns.moments_on_surface(w, win, p, ratio);
-                // (With r <= EDGE_RADIUS_PX the small window is the full one.)
-                if small < r {
+            if breaks.none_in(u0, v0, u1, v1) {
+                batch.push(u, p, moments.window(u0, v0, u1, v1), normals, curvature);
+                continue;
+            }
+            // Near a discontinuity: explicit sums on this surface only, over a
+            // small window, or the full one where its normal is too uncertain
+            // (with r <= EDGE_RADIUS_PX the small window is the full one).
+            let small = r.min(EDGE_RADIUS_PX);
+            let window = (
+                u.saturating_sub(small),
+                v.saturating_sub(small),
+                (u + small + 1).min(w),
+                (v + small + 1).min(h),
+            );
+            let full = (small < r).then_some((u0, v0, u1, v1));
+            near.pixels.push((u, p, full));
+            near.small.push(OnSurface { window, at: p });
+        }
+        near.moments.resize(near.small.len(), [0.0; 10]);
+        columns.moments_on_surfaces(w, ratio, &near.small, &mut near.moments);
+        let mut doubtful = Doubtful::default();
+        for (&(u, p, full), &m) in near.pixels.iter().zip(&near.moments) {
+            match full {
+                Some(full) => {
                     let out = (&mut batch, &mut *normals, &mut *curvature);
-                    doubtful.push((u, p), (u0, v0, u1, v1), m, &sums, out);
-                    continue;
+                    doubtful.push((u, p), full, m, &sums, out);
                 }
-                m
-            };
-            batch.push(u, p, m, normals, curvature);
+                None => batch.push(u, p, m, normals, curvature),
+            }
         }
         doubtful.decide(&sums, (&mut batch, &mut *normals, &mut *curvature));
         batch.flush(normals, curvature);
@@ -477,9 +523,10 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     // same sums in the same order, so any banding gives the same cloud).
     let band = |first: usize, normals: &mut [Vector3<f32>], curvature: &mut [f32]| {
         let mut moments = MomentRows::new(&columns, w, 2 * r_max + 2);
+        let mut near = NearEdges::default();
         let rows = normals.chunks_mut(w).zip(curvature.chunks_mut(w));
         for (k, (n, c)) in rows.enumerate() {
-            row(first + k, &mut moments, n, c);
+            row(first + k, (&mut moments, &mut near), n, c);
         }
     };
     let mut normals = vec![Vector3::repeat(f32::NAN); w * h];
@@ -558,43 +605,92 @@ impl Columns {
         Vector3::new(self.x[i], self.y[i], self.z[i])
     }
 
-    /// Moments, relative to `at`, of the points of pixels [u0, u1) x [v0, v1)
-    /// on `at`'s surface. The sums are f32 over offsets of a few centimetres
-    /// (their rounding is far below a sensor's noise), in lanes the compiler
-    /// can vectorise; relative moments give the same scatter as absolute ones.
-    fn moments_on_surface(
+    /// The moments of each request (see [`Columns::moments_on_surface`]),
+    /// two requests with windows of one shape at a time.
+    fn moments_on_surfaces(
         &self,
         w: usize,
-        win: (usize, usize, usize, usize),
-        at: Vector3<f32>,
         ratio: f32,
-    ) -> [f64; 10] {
-        let (u0, v0, u1, v1) = win;
-        let (ax, ay, az) = (f32x4::splat(at.x), f32x4::splat(at.y), f32x4::splat(at.z));
-        let ratio = f32x4::splat(ratio);
-        let lane = f32x4::from([0.0, 1.0, 2.0, 3.0]);
-        let lanes = |c: &[f32], j: usize| -> f32x4 {
-            let group: [f32; LANES] = c[j..j + LANES].try_into().expect("a lane group");
-            f32x4::from(group)
+        requests: &[OnSurface],
+        out: &mut [[f64; 10]],
+    ) {
+        let shape = |r: &OnSurface| (r.window.2 - r.window.0, r.window.3 - r.window.1);
+        let mut spare = [0.0; 10];
+        let mut k = 0;
+        while k < requests.len() {
+            let a = requests[k];
+            match requests.get(k + 1).filter(|b| shape(b) == shape(&a)) {
+                Some(&b) => {
+                    let (first, second) = out[k..].split_at_mut(1);
+                    self.moments_on_surface(w, ratio, [a, b], [&mut first[0], &mut second[0]]);
+                    k += 2;
+                }
+                None => {
+                    self.moments_on_surface(w, ratio, [a, a], [&mut out[k], &mut spare]);
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    /// Moments, relative to `at`, of the points of a window's pixels on
+    /// `at`'s surface, for two windows of one shape side by side (lanes 0-3
+    /// the first, 4-7 the second: each lane's arithmetic is what four lanes of
+    /// one window would do). The sums are f32 over offsets of a few
+    /// centimetres (their rounding is far below a sensor's noise), in lanes;
+    /// relative moments give the same scatter as absolute ones.
+    fn moments_on_surface<'a>(
+        &'a self,
+        w: usize,
+        ratio: f32,
+        [a, b]: [OnSurface; 2],
+        [out_a, out_b]: [&mut [f64; 10]; 2],
+    ) {
+        let (width, rows) = (a.window.2 - a.window.0, a.window.3 - a.window.1);
+        debug_assert_eq!(
+            (width, rows),
+            (b.window.2 - b.window.0, b.window.3 - b.window.1)
+        );
+        let halves = |fa: f32, fb: f32| f32x8::from([fa, fa, fa, fa, fb, fb, fb, fb]);
+        let (ax, ay, az) = (
+            halves(a.at.x, b.at.x),
+            halves(a.at.y, b.at.y),
+            halves(a.at.z, b.at.z),
+        );
+        let ratio = f32x8::splat(ratio);
+        let pair = |a: &[f32], b: &[f32]| -> f32x8 {
+            let mut group = [0.0f32; 2 * LANES];
+            group[..LANES].copy_from_slice(a);
+            group[LANES..].copy_from_slice(b);
+            f32x8::from(group)
         };
-        let mut acc = [f32x4::ZERO; 10];
+        let mut acc = [f32x8::ZERO; 10];
         // Every lane group of a row is whole but the last, which the row's end cuts.
-        let tail = lane.simd_lt(f32x4::splat(((u1 - u0 - 1) % LANES + 1) as f32));
-        let last = u0 + (u1 - u0 - 1) / LANES * LANES;
-        for vv in v0..v1 {
-            for start in (u0..u1).step_by(LANES) {
-                let j0 = vv * w + start;
-                let z = lanes(&self.z, j0);
+        let lane = f32x8::from([0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 2.0, 3.0]);
+        let tail = lane.simd_lt(f32x8::splat(((width - 1) % LANES + 1) as f32));
+        let groups = (width - 1) / LANES + 1;
+        let span = groups * LANES;
+        for k in 0..rows {
+            let (ra, rb) = (
+                (a.window.1 + k) * w + a.window.0,
+                (b.window.1 + k) * w + b.window.0,
+            );
+            let row = |c: &'a [f32], r: usize| c[r..r + span].chunks_exact(LANES);
+            let (xa, ya, za) = (row(&self.x, ra), row(&self.y, ra), row(&self.z, ra));
+            let (xb, yb, zb) = (row(&self.x, rb), row(&self.y, rb), row(&self.z, rb));
+            let groups_of_row = xa.zip(ya).zip(za).zip(xb.zip(yb).zip(zb)).enumerate();
+            for (g, (((xa, ya), za), ((xb, yb), zb))) in groups_of_row {
+                let z = pair(za, zb);
                 let nearer = z.simd_lt(az).bitselect(z, az);
                 // `same_surface` in lanes; false for NaN: a hole is on no surface.
                 let mut on = (z - az).abs().simd_le(ratio * nearer);
-                if start == last {
+                if g + 1 == groups {
                     on &= tail;
                 }
-                let x = (lanes(&self.x, j0) - ax) & on;
-                let y = (lanes(&self.y, j0) - ay) & on;
+                let x = (pair(xa, xb) - ax) & on;
+                let y = (pair(ya, yb) - ay) & on;
                 let dz = (z - az) & on;
-                acc[0] += f32x4::ONE & on;
+                acc[0] += f32x8::ONE & on;
                 acc[1] += x;
                 acc[2] += y;
                 acc[3] += dz;
@@ -606,15 +702,19 @@ impl Columns {
                 acc[9] += dz * dz;
             }
         }
-        // Each moment's lanes summed in f64 in lane order, all moments at once.
+        // Each window's moments: its four lanes summed in f64 in lane order.
         let lanes = acc.map(|a| a.to_array());
-        let mut sums: [f64; 10] = std::array::from_fn(|k| lanes[k][0] as f64);
-        for l in 1..LANES {
-            for (sum, moment) in sums.iter_mut().zip(&lanes) {
-                *sum += moment[l] as f64;
+        for (half, out) in [out_a, out_b].into_iter().enumerate() {
+            let first = half * LANES;
+            for (sum, moment) in out.iter_mut().zip(&lanes) {
+                *sum = moment[first] as f64;
+            }
+            for l in first + 1..first + LANES {
+                for (sum, moment) in out.iter_mut().zip(&lanes) {
+                    *sum += moment[l] as f64;
+                }
             }
         }
-        sums
     }
 }
 
