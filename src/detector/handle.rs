@@ -321,11 +321,12 @@ pub fn for_each_in_box(
             let (first, end) = ((run * RUN).max(u0), ((run + 1) * RUN).min(u1));
             for start in (first..end).step_by(LANES) {
                 let lanes = (end - start).min(LANES);
-                let z: [f64; LANES] = std::array::from_fn(|l| {
-                    let u = start + l.min(lanes - 1);
-                    cloud.depth[row + u] as f64
-                });
-                let z = f64x4::from(z);
+                // A whole group is one load; one cut short repeats its last pixel.
+                let z: [f32; LANES] = match cloud.depth.get(row + start..row + start + LANES) {
+                    Some(group) if lanes == LANES => group.try_into().expect("a lane group"),
+                    _ => std::array::from_fn(|l| cloud.depth[row + start + l.min(lanes - 1)]),
+                };
+                let z = f64x4::from(z.map(f64::from));
                 let offset: [f64; LANES] = std::array::from_fn(|l| (start + l - u0) as f64);
                 let offset = f64x4::from(offset);
                 // `(a0 + b_step * offset) * z - d`, per axis, as one pixel at a time has it.
