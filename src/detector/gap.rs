@@ -15,7 +15,7 @@
 use super::cloud::Cloud;
 use super::config::DetectorConfig;
 use super::handle::{
-    HandleFrame, LocalBox, count_in_box, for_each_in_box, unseen_exceeds, unseen_fraction,
+    HandleFrame, LocalBox, UnseenColumns, count_in_box, for_each_in_box, unseen_fraction,
 };
 use super::segments::Segment;
 use super::support::{Support, structure};
@@ -324,21 +324,20 @@ fn gap_start(
     // than `max_unseen_fraction` behind observed surfaces is no gap, so the
     // finger is placed beyond the object's shadow where the opening allows.
     // Computed only for bins a free run reaches (the projection is the cost).
-    let is_hidden = |k: usize| {
+    let mut columns = UnseenColumns::new(
+        frame,
+        &LocalBox::new((0.0, bin), (-half_w, half_w), (top - depth, top)),
+        0.005,
+    );
+    let mut is_hidden = |k: usize| {
         let a = edge + k as f64 * bin;
         let column = if sign > 0.0 {
             (a, a + bin)
         } else {
             (-a - bin, -a)
         };
-        let b = LocalBox::new(column, (-half_w, half_w), (top - depth, top));
-        unseen_exceeds(
-            cloud,
-            frame,
-            &b,
-            (0.005, config.unseen_margin),
-            config.max_unseen_fraction,
-        )
+        let (margin, share) = (config.unseen_margin, config.max_unseen_fraction);
+        columns.exceeds(cloud, column, margin, share)
     };
     let mut hidden: Vec<Option<bool>> = vec![None; bins];
     let run = (need / bin).ceil() as usize;

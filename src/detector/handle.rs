@@ -122,44 +122,63 @@ pub fn unseen_fraction(
     hidden as f64 / grid.len() as f64
 }
 
-/// Whether [`unseen_fraction`] exceeds `share`, sampling only until the
-/// answer is certain (the same verdict as comparing the whole fraction).
-pub fn unseen_exceeds(
-    cloud: &Cloud,
-    frame: &HandleFrame,
-    b: &LocalBox,
-    (step, margin): (f64, f64),
-    share: f64,
-) -> bool {
-    let grid = SampleGrid::new(frame, b, step);
-    let total = grid.len();
-    // The fewest hidden cells whose share exceeds `share` (total + 1: no
-    // count does): the share grows with the count, so a bisection finds it
-    // and the loop compares counts, not quotients.
-    let exceeds = |hidden: usize| hidden as f64 / total as f64 > share;
-    let (mut lo, mut hi) = (0usize, total + 1);
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        if exceeds(mid) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
+/// Whether boxes that differ only in their extent along a (columns side by
+/// side) are more than a share unseen, as [`unseen_fraction`] would say,
+/// sampling each only until the answer is certain; the grid along f and n
+/// is made once for all.
+pub struct UnseenColumns {
+    grid: SampleGrid,
+    step: f64,
+}
+
+impl UnseenColumns {
+    /// The columns of `b` (its extent along a is each column's own).
+    pub fn new(frame: &HandleFrame, b: &LocalBox, step: f64) -> UnseenColumns {
+        UnseenColumns {
+            grid: SampleGrid::new(frame, b, step),
+            step,
         }
     }
-    let enough = lo;
-    let (mut hidden, mut left) = (0usize, total);
-    let mut verdict = None;
-    grid.visit_unseen(cloud, margin, |unseen| {
-        left -= 1;
-        hidden += usize::from(unseen);
-        if hidden >= enough {
-            verdict = Some(true);
-        } else if hidden + left < enough {
-            verdict = Some(false);
+
+    /// Whether the column [alpha.0, alpha.1] along a is more than `share` unseen.
+    pub fn exceeds(&mut self, cloud: &Cloud, alpha: (f64, f64), margin: f64, share: f64) -> bool {
+        let grid = &mut self.grid;
+        (grid.b.lo.x, grid.b.hi.x) = alpha;
+        grid.n[0] = cells(alpha.0, alpha.1, self.step);
+        let total = grid.len();
+        // The fewest hidden cells whose share exceeds `share` (total + 1: no
+        // count does): the share grows with the count, so a bisection finds it
+        // and the loop compares counts, not quotients.
+        let exceeds = |hidden: usize| hidden as f64 / total as f64 > share;
+        let (mut lo, mut hi) = (0usize, total + 1);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if exceeds(mid) {
+                hi = mid;
+            } else {
+                lo = mid + 1;
+            }
         }
-        verdict.is_none()
-    });
-    verdict.unwrap_or(hidden >= enough)
+        let enough = lo;
+        let (mut hidden, mut left) = (0usize, total);
+        let mut verdict = None;
+        grid.visit_unseen(cloud, margin, |unseen| {
+            left -= 1;
+            hidden += usize::from(unseen);
+            if hidden >= enough {
+                verdict = Some(true);
+            } else if hidden + left < enough {
+                verdict = Some(false);
+            }
+            verdict.is_none()
+        });
+        verdict.unwrap_or(hidden >= enough)
+    }
+}
+
+/// Cells of about `step` along [lo, hi]: at least one.
+fn cells(lo: f64, hi: f64, step: f64) -> usize {
+    (((hi - lo) / step).ceil() as usize).max(1)
 }
 
 /// The cell centres of a grid of about `step` m over a box, in camera
@@ -177,8 +196,7 @@ struct SampleGrid {
 
 impl SampleGrid {
     fn new(frame: &HandleFrame, b: &LocalBox, step: f64) -> SampleGrid {
-        let counts = |lo: f64, hi: f64| (((hi - lo) / step).ceil() as usize).max(1);
-        let n = [0, 1, 2].map(|k| counts(b.lo[k], b.hi[k]));
+        let n = [0, 1, 2].map(|k| cells(b.lo[k], b.hi[k], step));
         let mut grid = SampleGrid {
             frame: *frame,
             b: *b,
@@ -440,9 +458,13 @@ mod tests {
             for b in boxes() {
                 let fraction = unseen_fraction(&cloud, &frame, &b, 0.005, 0.01);
                 shares_seen.push(fraction);
+                // Columns made for another extent along a, then moved to b's.
+                let elsewhere =
+                    LocalBox::new((b.hi.x, b.hi.x + 0.013), (b.lo.y, b.hi.y), (b.lo.z, b.hi.z));
+                let mut columns = UnseenColumns::new(&frame, &elsewhere, 0.005);
                 for share in [0.0, 0.1, 0.25, fraction, 0.5, 0.99] {
                     assert_eq!(
-                        unseen_exceeds(&cloud, &frame, &b, (0.005, 0.01), share),
+                        columns.exceeds(&cloud, (b.lo.x, b.hi.x), 0.01, share),
                         fraction > share,
                         "fraction {fraction}, share {share}"
                     );
