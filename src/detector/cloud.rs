@@ -681,7 +681,8 @@ impl Columns {
             let groups_of_row = xa.zip(ya).zip(za).zip(xb.zip(yb).zip(zb)).enumerate();
             for (g, (((xa, ya), za), ((xb, yb), zb))) in groups_of_row {
                 let z = pair(za, zb);
-                let nearer = z.simd_lt(az).bitselect(z, az);
+                // z < az ? z : az in one instruction (az is never NaN).
+                let nearer = z.fast_min(az);
                 // `same_surface` in lanes; false for NaN: a hole is on no surface.
                 let mut on = (z - az).abs().simd_le(ratio * nearer);
                 if g + 1 == groups {

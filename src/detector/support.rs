@@ -288,3 +288,37 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
         inlier_fraction: on as f64 / count as f64,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensor::Intrinsics;
+
+    /// A tilted table (the plane 0.3 y + z = 1) with two boxes on it, and holes.
+    fn scene() -> Cloud {
+        let k = Intrinsics::from_fovy(45.0, 200, 150);
+        Cloud::of_depths(k, |u, v| {
+            let table = 1.0 / (0.3 * (v as f64 - k.cy) / k.fy + 1.0);
+            match (u, v) {
+                (_, _) if (u * 7 + v * 3) % 23 == 0 => f64::NAN,
+                (40..=70, 30..=80) => table - 0.05,
+                (120..=160, 60..=100) => table - 0.12 + 0.001 * u as f64,
+                _ => table,
+            }
+        })
+    }
+
+    /// The support found is the table: its normal along the table's and
+    /// most points on it.
+    #[test]
+    fn the_support_is_the_table() {
+        let cloud = scene();
+        let support = find_support(&cloud, &DetectorConfig::default()).expect("a support");
+        let p = |u: usize, v: usize| cloud.point(v * cloud.width + u).cast::<f64>();
+        for (u, v) in [(5, 5), (190, 140), (100, 20), (10, 145)] {
+            assert!(support.height(&p(u, v)).abs() < 1e-3, "({u}, {v})");
+        }
+        assert!((support.height(&p(55, 50)) - 0.05).abs() < 0.01);
+        assert!(support.inlier_fraction > 0.6);
+    }
+}
