@@ -459,9 +459,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
     let breaks = Breaks::new(&columns.z, w, h, ratio);
     // The neighbourhood spans `normal_radius` metres on the surface, whatever the range.
     let (r_min, r_max) = (2usize, config.normal_max_radius_px.max(2));
-    // Rounded by + 0.5 and truncation (the value is positive; round() is a libm call).
-    let radius_at =
-        |z: f32| ((config.normal_radius * k.fx / z as f64 + 0.5) as usize).clamp(r_min, r_max);
+    let radii = Radii::new(config.normal_radius * k.fx, r_min, r_max);
     let sums = Explicit {
         columns: &columns,
         width: w,
@@ -483,7 +481,7 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
             if !p.z.is_finite() {
                 continue;
             }
-            let r = radius_at(p.z);
+            let r = radii.at(p.z);
             let (v0, v1) = (v.saturating_sub(r), (v + r + 1).min(h));
             let (u0, u1) = (u.saturating_sub(r), (u + r + 1).min(w));
             if breaks.none_in(u0, v0, u1, v1) {
@@ -548,6 +546,62 @@ pub(crate) fn build_cloud_on(frame: &Frame, config: &DetectorConfig, parallel: b
         c
     });
     Cloud::new((w, h), *k, xyz, normals, curvature)
+}
+
+/// The pixel half-size of a point's normal window at each depth z:
+/// round(c / z) clamped to [r_min, r_max], with c = normal_radius fx
+/// ([`Radii::exact`]), read off the depths where it steps down instead of
+/// dividing at every pixel (the division stalled the row scan).
+struct Radii {
+    r_min: usize,
+    /// For each r in (r_min, r_max], the farthest depth whose radius is at least r.
+    farthest: Vec<f32>,
+}
+
+impl Radii {
+    fn new(c: f64, r_min: usize, r_max: usize) -> Radii {
+        // The radius never grows with depth (each step of `exact` is
+        // monotone), so the depths of radius >= r are (0, farthest]: the
+        // last positive f32 where it holds, by bisection on the bit
+        // patterns (positive floats sort as their bits do).
+        let farthest = (r_min + 1..=r_max)
+            .map(|r| {
+                let holds = |bits: u32| Radii::exact(c, r_min, r_max, f32::from_bits(bits)) >= r;
+                let (mut lo, mut hi) = (0u32, f32::MAX.to_bits());
+                if !holds(1) {
+                    return 0.0;
+                }
+                if holds(hi) {
+                    return f32::MAX;
+                }
+                lo += 1;
+                // holds(lo), !holds(hi)
+                while hi - lo > 1 {
+                    let mid = lo + (hi - lo) / 2;
+                    if holds(mid) { lo = mid } else { hi = mid }
+                }
+                f32::from_bits(lo)
+            })
+            .collect();
+        Radii { r_min, farthest }
+    }
+
+    /// The radius by its definition: rounded by + 0.5 and truncation (the
+    /// value is positive; round() is a libm call).
+    fn exact(c: f64, r_min: usize, r_max: usize, z: f32) -> usize {
+        ((c / z as f64 + 0.5) as usize).clamp(r_min, r_max)
+    }
+
+    /// The radius at depth `z` (finite, positive).
+    #[inline]
+    fn at(&self, z: f32) -> usize {
+        self.r_min
+            + self
+                .farthest
+                .iter()
+                .map(|&f| usize::from(z <= f))
+                .sum::<usize>()
+    }
 }
 
 /// The points as three coordinate arrays (NaN where there is no reading),
@@ -778,6 +832,37 @@ impl Breaks {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The radii read off their step depths are the defined ones: at every
+    /// step depth and the floats either side of it, and across the range.
+    #[test]
+    fn radii_step_where_the_division_does() {
+        for (c, r_min, r_max) in [
+            (6.13, 2, 8),
+            (0.01 * 525.0, 2, 20),
+            (3.0, 2, 2),
+            (40.0, 2, 5),
+        ] {
+            let radii = Radii::new(c, r_min, r_max);
+            let check = |z: f32| {
+                assert_eq!(radii.at(z), Radii::exact(c, r_min, r_max, z), "c {c} z {z}");
+            };
+            for &f in radii
+                .farthest
+                .iter()
+                .filter(|f| **f > 0.0 && **f < f32::MAX)
+            {
+                check(f);
+                check(f32::from_bits(f.to_bits() + 1));
+                check(f32::from_bits(f.to_bits() - 1));
+            }
+            let mut z = 1e-4f32;
+            while z < 100.0 {
+                check(z);
+                z *= 1.0007;
+            }
+        }
+    }
 
     /// A 160 x 120 frame (f = 150 px) with depth `z(u, v)`.
     fn frame(z: impl Fn(usize, usize) -> f32) -> Frame {
