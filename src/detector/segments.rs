@@ -95,10 +95,15 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
         }
     }
     snap_to_planes(cloud, &mut labels, &mut segments, config);
+    // Which pixels lie on the image's border (once, not two divisions a pixel).
+    let (w, h) = (cloud.width, cloud.height);
+    let on_border: Vec<bool> = (0..h)
+        .flat_map(|v| (0..w).map(move |u| u == 0 || v == 0 || u + 1 == w || v + 1 == h))
+        .collect();
     let segments = segments
         .into_iter()
         .enumerate()
-        .map(|(id, pixels)| describe(cloud, &labels, id as u32, pixels, config))
+        .map(|(id, pixels)| describe(cloud, (&labels, &on_border), id as u32, pixels, config))
         .collect();
     Segmentation { labels, segments }
 }
@@ -270,7 +275,7 @@ fn snap_to_planes(
 /// edges, as a parallel gripper must close.
 fn describe(
     cloud: &Cloud,
-    labels: &[u32],
+    (labels, on_border): (&[u32], &[bool]),
     id: u32,
     pixels: Vec<u32>,
     config: &DetectorConfig,
@@ -323,17 +328,12 @@ fn describe(
         major_extent = (major_extent.0.min(s), major_extent.1.max(s));
         minor_extent = (minor_extent.0.min(t), minor_extent.1.max(t));
     }
-    let h = cloud.height;
     let boundary = pixels
         .iter()
         .copied()
         .filter(|&i| {
-            let (u, v) = (i as usize % w, i as usize / w);
             let outside = |j: usize| labels[j] != id;
-            u == 0
-                || v == 0
-                || u + 1 == w
-                || v + 1 == h
+            on_border[i as usize]
                 || outside(i as usize - 1)
                 || outside(i as usize + 1)
                 || outside(i as usize - w)
