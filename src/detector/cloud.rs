@@ -567,15 +567,14 @@ impl Radii {
         let farthest = (r_min + 1..=r_max)
             .map(|r| {
                 let holds = |bits: u32| Radii::exact(c, r_min, r_max, f32::from_bits(bits)) >= r;
-                let (mut lo, mut hi) = (0u32, f32::MAX.to_bits());
-                if !holds(1) {
+                let (mut lo, mut hi) = (1u32, f32::MAX.to_bits());
+                if !holds(lo) {
                     return 0.0;
                 }
                 if holds(hi) {
                     return f32::MAX;
                 }
-                lo += 1;
-                // holds(lo), !holds(hi)
+                // Throughout: holds(lo) and not holds(hi).
                 while hi - lo > 1 {
                     let mid = lo + (hi - lo) / 2;
                     if holds(mid) { lo = mid } else { hi = mid }

@@ -103,7 +103,7 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
     let segments = segments
         .into_iter()
         .enumerate()
-        .map(|(id, pixels)| describe(cloud, (&labels, &on_border), id as u32, pixels, config))
+        .map(|(id, pixels)| describe(cloud, &labels, &on_border, id as u32, pixels, config))
         .collect();
     Segmentation { labels, segments }
 }
@@ -275,7 +275,8 @@ fn snap_to_planes(
 /// edges, as a parallel gripper must close.
 fn describe(
     cloud: &Cloud,
-    (labels, on_border): (&[u32], &[bool]),
+    labels: &[u32],
+    on_border: &[bool],
     id: u32,
     pixels: Vec<u32>,
     config: &DetectorConfig,

@@ -308,8 +308,8 @@ mod tests {
         })
     }
 
-    /// The support found is the table: its normal along the table's and
-    /// most points on it.
+    /// The support found is the table: points across it at height 0, a box
+    /// top 5 cm above it, and most points on it.
     #[test]
     fn the_support_is_the_table() {
         let cloud = scene();
