@@ -96,7 +96,6 @@ pub fn grow_segments(cloud: &Cloud, config: &DetectorConfig) -> Segmentation {
     }
     snap_to_planes(cloud, &mut labels, &mut segments, config);
     // Which pixels lie on the image's border (once, not two divisions a pixel).
-    let (w, h) = (cloud.width, cloud.height);
     let on_border: Vec<bool> = (0..h)
         .flat_map(|v| (0..w).map(move |u| u == 0 || v == 0 || u + 1 == w || v + 1 == h))
         .collect();
