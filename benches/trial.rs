@@ -1,23 +1,31 @@
 //! Grasp trials (pre-grasp, approach, close, lift 10 cm, hold until at rest
 //! or 0.5 s):
-//! - `trial_packed_5_objects`: one trial in a settled 5-object packed scene;
-//!   the grasp slips, so its close runs the whole 0.6 s, and the trial
-//!   2.16 s simulated.
-//! - `trial_pile_5_objects`: one trial on each of 20 settled 5-object piles
-//!   in turn, from above at the object nearest the middle, the fingertips
-//!   2 cm below its top (PyBullet's side, `benches/reference/pybullet_trial.py`,
-//!   grasps so): the mean over piles, to set beside that script's.
+//! - `trial_packed_5_objects`: one trial in a settled 5-object packed scene,
+//!   from above at its first object (a battery, lifted): 2.16 s simulated.
+//! - `trial_pile_5_objects`: one completed trial on each of 20 settled
+//!   5-object piles in turn, from above at the object nearest the middle
+//!   whose trial runs to its judgement, the fingertips 2 cm below its top
+//!   (PyBullet's side, `benches/reference/pybullet_trial.py`, grasps so, and
+//!   its trials always run to the end): the mean over piles, to set beside
+//!   that script's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Scene, SceneObject, Suite, generate::generate};
 use edgegrasp::sim::mujoco::{Data, Model};
-use edgegrasp::sim::trial::{Grasp, TrialConfig, run_trial};
+use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
+use nalgebra::Point3;
 use std::hint::black_box;
 
-/// From above at `target`, the fingertips 2 cm below its top, closing along y.
+/// From above at `target`, the fingertips 2 cm below its top (the highest
+/// corner of its bounds in the settled orientation, as PyBullet's side reads
+/// the top off the world AABB), closing along y.
 fn top_down(target: &SceneObject) -> Grasp {
     let (lo, hi) = target.def.bounds();
-    let top = target.pos[2] + (hi - lo).z / 2.0;
+    let pose = edgegrasp::geometry::pose_wxyz(target.pos, target.quat);
+    let top = edgegrasp::geometry::box_corners(lo, hi)
+        .iter()
+        .map(|&c| (pose * Point3::from(c)).z)
+        .fold(f64::MIN, f64::max);
     Grasp {
         tip: [target.pos[0], target.pos[1], top - 0.02],
         approach: [0.0, 0.0, -1.0],
@@ -47,26 +55,60 @@ fn trial(c: &mut Criterion) {
         b.iter(|| {
             let mut data = Data::new(&model).unwrap();
             let r = run_trial(&mut data, &packed.gripper, &grasp, &target.body, &config).unwrap();
-            outcome = Some(r.outcome);
+            outcome = Some((r.outcome, r.simulated_s));
             black_box(r)
         })
     });
-    eprintln!("trial outcome: {outcome:?} on {}", target.def.name);
+    eprintln!(
+        "trial (outcome, simulated s): {outcome:?} on {}",
+        target.def.name
+    );
 
     let piles = scenes(
         "name = \"piles\"\nseed = 3\n[[groups]]\nmode = \"pile\"\nscenes = 20\nobjects = 5\nobject_set = [\"paper\", \"primitives\"]\n",
     );
+    // PyBullet's side stops its approach at a contact and goes on, so each of
+    // its trials runs to the end; ours ends at an approach collision. Per
+    // completed trial, then: in each pile the object nearest the middle
+    // whose trial runs to its judgement (tried once, untimed).
     let trials: Vec<(Model, &Scene, &SceneObject)> = piles
         .iter()
-        .map(|s| {
+        .filter_map(|s| {
+            let model = Model::from_xml_str(&s.mjcf()).unwrap();
             let middle = |o: &&SceneObject| o.pos[0].hypot(o.pos[1]);
-            let target = s
-                .objects
-                .iter()
-                .min_by(|a, b| middle(a).total_cmp(&middle(b)));
-            (Model::from_xml_str(&s.mjcf()).unwrap(), s, target.unwrap())
+            let mut order: Vec<&SceneObject> = s.objects.iter().collect();
+            order.sort_by(|a, b| middle(a).total_cmp(&middle(b)));
+            let target = order.into_iter().find(|o| {
+                let mut data = Data::new(&model).unwrap();
+                let r = run_trial(&mut data, &s.gripper, &top_down(o), &o.body, &config).unwrap();
+                !matches!(
+                    r.outcome,
+                    Outcome::PregraspCollision | Outcome::ApproachCollision | Outcome::Unstable
+                )
+            })?;
+            Some((model, s, target))
         })
         .collect();
+    let simulated: f64 = trials
+        .iter()
+        .map(|(model, scene, target)| {
+            let mut data = Data::new(model).unwrap();
+            let r = run_trial(
+                &mut data,
+                &scene.gripper,
+                &top_down(target),
+                &target.body,
+                &config,
+            );
+            r.unwrap().simulated_s
+        })
+        .sum();
+    eprintln!(
+        "completed trials: {} piles of {}, {:.2} s simulated on average",
+        trials.len(),
+        piles.len(),
+        simulated / trials.len() as f64
+    );
     let mut next = 0;
     c.bench_function("trial_pile_5_objects", |b| {
         b.iter(|| {
