@@ -5,7 +5,7 @@
 //! - `trial_pile_5_objects`: one completed trial on each of 20 settled
 //!   5-object piles in turn, from above at the object nearest the middle
 //!   whose trial runs to its judgement, the fingertips 2 cm below its top
-//!   (PyBullet's side, `benches/reference/pybullet_trial.py`, grasps so, and
+//!   or at its middle, whichever is lower (PyBullet's side, `benches/reference/pybullet_trial.py`, grasps so, and
 //!   its trials always run to the end): the mean over piles, to set beside
 //!   that script's.
 
@@ -16,9 +16,11 @@ use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
 use nalgebra::Point3;
 use std::hint::black_box;
 
-/// From above at `target`, the fingertips 2 cm below its top (the highest
-/// corner of its bounds in the settled orientation, as PyBullet's side reads
-/// the top off the world AABB), closing along y.
+/// From above at `target`, closing along y, the fingertips 2 cm below its
+/// top (the highest corner of its bounds in the settled orientation, as
+/// PyBullet's side reads the top off the world AABB) but no higher than its
+/// origin: the top of a tilted object is at one end, and fingers 2 cm below
+/// it would close in the air above the middle.
 fn top_down(target: &SceneObject) -> Grasp {
     let (lo, hi) = target.def.bounds();
     let pose = edgegrasp::geometry::pose_wxyz(target.pos, target.quat);
@@ -27,7 +29,11 @@ fn top_down(target: &SceneObject) -> Grasp {
         .map(|&c| (pose * Point3::from(c)).z)
         .fold(f64::MIN, f64::max);
     Grasp {
-        tip: [target.pos[0], target.pos[1], top - 0.02],
+        tip: [
+            target.pos[0],
+            target.pos[1],
+            (top - 0.02).min(target.pos[2]),
+        ],
         approach: [0.0, 0.0, -1.0],
         closing: [0.0, 1.0, 0.0],
         opening: 0.08,

@@ -6,7 +6,8 @@ is made as VGN makes one (each object dropped from 0.2 m into a temporary box
 and waited on until at rest, 1 s at most; then the box goes and the pile
 settles, 2 s at most, rest below 1 cm/s), then one top-down grasp trial on
 the object nearest the middle: the hand 5 cm above the grasp, down to it at
-0.1 m/s in 2 mm steps (stopping at a contact), the fingers closed for 0.5 s,
+0.1 m/s in 2 mm steps (stopping at a contact) to the fingertips 2 cm below
+its top or at its middle, whichever is lower, the fingers closed for 0.5 s,
 then up 10 cm at 0.1 m/s; success when a finger touches something and the
 fingers are not shut. Prints one JSON line: the medians of wall time and
 simulated time for the settle and the trial, the means of wall time, and
@@ -121,10 +122,11 @@ def move(c, body, hold, start, target, abort_on_contact):
 def trial(c, bodies):
     """A top-down grasp on the object nearest the middle; (success, simulated s)."""
     target = min(bodies, key=lambda b: np.linalg.norm(pb.getBasePositionAndOrientation(b, physicsClientId=c)[0][:2]))
-    (x, y, _), _ = pb.getBasePositionAndOrientation(target, physicsClientId=c)
+    (x, y, z), _ = pb.getBasePositionAndOrientation(target, physicsClientId=c)
     top = pb.getAABB(target, physicsClientId=c)[1][2]
-    # Fingertips 2 cm below the top; the base (palm centre) 8 cm above the tips.
-    grasp = [x, y, max(top - 0.02, 0.005) + 0.08]
+    # Fingertips 2 cm below the top or at the middle, whichever is lower (a
+    # tilted object's top is at one end); the base (palm centre) 8 cm above.
+    grasp = [x, y, max(min(top - 0.02, z), 0.005) + 0.08]
     pregrasp = [grasp[0], grasp[1], grasp[2] + 0.05]
     body, hold = hand(c, pregrasp)
     fingers_to(c, body, MAX_OPENING)
