@@ -387,6 +387,22 @@ pub fn examine_gap(
     hand: &GripperModel,
     config: &DetectorConfig,
 ) -> GapHypothesis {
+    let view = (frame, width, top);
+    examine_gap_tries(cloud, segment, view, support, hand, config, false)
+}
+
+/// [`examine_gap`]; with `explain_every_try`, each try is measured in full
+/// even when only its verdict is used (the same result, more slowly: what
+/// the tests hold the quick tries to).
+fn examine_gap_tries(
+    cloud: &Cloud,
+    segment: u32,
+    (frame, width, top): (HandleFrame, f64, f64),
+    support: Option<&Support>,
+    hand: &GripperModel,
+    config: &DetectorConfig,
+    explain_every_try: bool,
+) -> GapHypothesis {
     // Each side's region for the deepest try holds every shallower try's:
     // its points are gathered once, each try takes those it reaches.
     let reach = (hand.max_opening - width).max(0.0);
@@ -400,7 +416,9 @@ pub fn examine_gap(
         object_points(cloud, &frame, &region, support, config)
     });
     let mut at_gaps = None;
-    let mut at = |depth: f64| {
+    // Only the deepest try's failure is reported; any other try is wanted
+    // only when it passes, so it stops at the first criterion that fails.
+    let mut at = |depth: f64, explain: bool| {
         examine_gap_at(
             cloud,
             segment,
@@ -410,26 +428,22 @@ pub fn examine_gap(
             support,
             hand,
             config,
+            explain,
         )
     };
-    let deepest = at(hand.finger_length);
+    let deepest = at(hand.finger_length, true).expect("an explained try is always returned");
     if deepest.pass_gap {
         return deepest;
     }
+    let mut passing = |depth: f64| at(depth, explain_every_try).filter(|h| h.pass_gap);
     let mut depth = hand.finger_length - config.depth_step;
     while depth > config.min_grasp_depth + 1e-9 {
-        let h = at(depth);
-        if h.pass_gap {
+        if let Some(h) = passing(depth) {
             return h;
         }
         depth -= config.depth_step;
     }
-    let shallowest = at(config.min_grasp_depth.min(hand.finger_length));
-    if shallowest.pass_gap {
-        shallowest
-    } else {
-        deepest
-    }
+    passing(config.min_grasp_depth.min(hand.finger_length)).unwrap_or(deepest)
 }
 
 /// What the tries of one hypothesis that find the same free gaps share:
@@ -444,6 +458,10 @@ struct AtGaps {
 
 /// Criterion 1 with the free gaps sought `depth` down: a free gap of at least
 /// t (+ margin) on both sides, the object between them no wider than d.
+/// With `explain`, the hypothesis whatever its verdict; without, only one
+/// that passes: the criteria are then tested cheapest first, and the first
+/// that fails ends the try (None), so its costly ones (the unseen share,
+/// the palm's points) are measured only for a try that could pass.
 #[allow(clippy::too_many_arguments)]
 fn examine_gap_at(
     cloud: &Cloud,
@@ -454,10 +472,11 @@ fn examine_gap_at(
     support: Option<&Support>,
     hand: &GripperModel,
     config: &DetectorConfig,
-) -> GapHypothesis {
+    explain: bool,
+) -> Option<GapHypothesis> {
     // How far out a gap may start and still leave the fingers within d.
     let reach = (hand.max_opening - width).max(0.0);
-    let starts = [0, 1].map(|side| {
+    let start = |side: usize| {
         gap_start(
             cloud,
             &frame,
@@ -467,9 +486,14 @@ fn examine_gap_at(
             hand,
             config,
         )
-    });
+    };
+    let plus = start(0);
+    if plus.is_none() && !explain {
+        return None;
+    }
+    let starts = [plus, start(1)];
     let (Some(plus), Some(minus)) = (starts[0], starts[1]) else {
-        return no_free_gap(segment, frame, width, top, starts, config);
+        return explain.then(|| no_free_gap(segment, frame, width, top, starts, config));
     };
     // Centre the handle between the two gaps; the span between them is what the fingers straddle.
     let frame = HandleFrame {
@@ -478,6 +502,10 @@ fn examine_gap_at(
     };
     let span = plus + minus;
     let inner = span / 2.0;
+    let fits_opening = span + 2.0 * config.opening_clearance <= hand.max_opening;
+    if !fits_opening && !explain {
+        return None;
+    }
     let shared = match at_gaps.take() {
         Some(s) if s.gaps == (plus, minus) => s,
         _ => AtGaps {
@@ -501,22 +529,6 @@ fn examine_gap_at(
         }
         None => grasp_depth,
     };
-    let palm_points = palm_points(
-        cloud,
-        &frame,
-        (top, grasp_depth),
-        (-inner, inner),
-        support,
-        hand,
-        config,
-    );
-    // The fingers at the grasp must not go where the camera cannot see: the
-    // share is of their reach below the top, where the object could hide
-    // (above it the camera sees the free space, which would dilute it).
-    let unseen = [1.0, -1.0].map(|sign| {
-        let below_top = finger_box(sign, (inner, top), grasp_depth, hand).below(top);
-        unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
-    });
     let mut h = GapHypothesis {
         segment,
         frame,
@@ -526,17 +538,47 @@ fn examine_gap_at(
         top,
         grasp_depth,
         required_depth,
-        palm_points,
-        unseen,
-        fits_opening: span + 2.0 * config.opening_clearance <= hand.max_opening,
+        palm_points: 0,
+        unseen: [0.0; 2],
+        fits_opening,
         blocked_points,
         pass_gap: false,
     };
+    // What is known so far must pass before the costly tests are made.
+    if !explain
+        && h.reason(config.gap_noise_points, config.max_unseen_fraction)
+            .is_some()
+    {
+        return None;
+    }
+    // The fingers at the grasp must not go where the camera cannot see: the
+    // share is of their reach below the top, where the object could hide
+    // (above it the camera sees the free space, which would dilute it).
+    let unseen = |sign: f64| {
+        let below_top = finger_box(sign, (inner, top), grasp_depth, hand).below(top);
+        unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
+    };
+    h.unseen = [unseen(1.0), unseen(-1.0)];
+    if !explain
+        && h.reason(config.gap_noise_points, config.max_unseen_fraction)
+            .is_some()
+    {
+        return None;
+    }
+    h.palm_points = palm_points(
+        cloud,
+        &frame,
+        (top, grasp_depth),
+        (-inner, inner),
+        support,
+        hand,
+        config,
+    );
     // The verdict is the absence of a reason: one rule, said once.
     h.pass_gap = h
         .reason(config.gap_noise_points, config.max_unseen_fraction)
         .is_none();
-    h
+    (explain || h.pass_gap).then_some(h)
 }
 
 /// The hypothesis where a side has no free gap: said with a blocked count
@@ -752,4 +794,73 @@ fn required_depth(
         required = required.max(need);
     }
     required
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detector::{cloud::build_cloud, segments::grow_segments, support::find_support};
+    use std::path::Path;
+
+    /// On a real frame (UCN 000000) every hypothesis the detector examines,
+    /// both closing axes at every centre of every segment: the tries that
+    /// stop at their first failed criterion give what measuring every try
+    /// in full gives, field for field.
+    #[test]
+    fn quick_tries_give_what_full_tries_give() {
+        let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/real/ucn");
+        let frame = crate::sensor::read::read_frame(
+            &d.join("000000-color.png"),
+            &d.join("000000-depth.png"),
+            &d.join("camera_params.json"),
+            None,
+        )
+        .unwrap();
+        let config = DetectorConfig::default();
+        let hand = GripperModel::franka_hand();
+        let cloud = build_cloud(&frame, &config);
+        let segments = grow_segments(&cloud, &config).segments;
+        let support = find_support(&cloud, &config);
+        let (mut examined, mut passed) = (0, 0);
+        for seg in &segments {
+            for (closing, extent) in [(seg.minor, seg.major_extent), (seg.major, seg.minor_extent)]
+            {
+                let Some(view) = AxisView::new(&cloud, seg, closing) else {
+                    continue;
+                };
+                for s in centre_offsets(extent, hand.finger_width, config.centres_per_axis) {
+                    let (count, (lo, hi), top) = view.strip(s, hand.finger_width / 2.0);
+                    if count < 3 {
+                        continue;
+                    }
+                    let frame = HandleFrame {
+                        center: seg.centroid + view.finger * s + view.closing * ((lo + hi) / 2.0),
+                        closing: view.closing,
+                        finger: view.finger,
+                        normal: seg.normal,
+                    };
+                    let tries = |every| {
+                        let view = (frame, hi - lo, top);
+                        examine_gap_tries(
+                            &cloud,
+                            seg.id,
+                            view,
+                            support.as_ref(),
+                            &hand,
+                            &config,
+                            every,
+                        )
+                    };
+                    let quick = tries(false);
+                    assert_eq!(quick, tries(true), "segment {} at {s}", seg.id);
+                    examined += 1;
+                    passed += usize::from(quick.pass_gap);
+                }
+            }
+        }
+        assert!(
+            examined > 100 && passed > 5,
+            "{examined} examined, {passed} passed"
+        );
+    }
 }
