@@ -5,9 +5,9 @@
 //! - `trial_pile_5_objects`: one completed trial on each of 20 settled
 //!   5-object piles in turn, from above at the object nearest the middle
 //!   whose trial runs to its judgement, the fingertips 2 cm below its top
-//!   or at its middle, whichever is lower (PyBullet's side, `benches/reference/pybullet_trial.py`, grasps so, and
-//!   its trials always run to the end): the mean over piles, to set beside
-//!   that script's.
+//!   or at its middle, whichever is lower (PyBullet's side,
+//!   `benches/reference/pybullet_trial.py`, grasps so, and its trials always
+//!   run to the end): the mean over piles, to set beside that script's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Scene, SceneObject, Suite, generate::generate};
@@ -77,48 +77,35 @@ fn trial(c: &mut Criterion) {
     // its trials runs to the end; ours ends at an approach collision. Per
     // completed trial, then: in each pile the object nearest the middle
     // whose trial runs to its judgement (tried once, untimed).
-    let trials: Vec<(Model, &Scene, &SceneObject)> = piles
+    let trials: Vec<(Model, &Scene, &SceneObject, f64)> = piles
         .iter()
         .filter_map(|s| {
             let model = Model::from_xml_str(&s.mjcf()).unwrap();
             let middle = |o: &&SceneObject| o.pos[0].hypot(o.pos[1]);
             let mut order: Vec<&SceneObject> = s.objects.iter().collect();
             order.sort_by(|a, b| middle(a).total_cmp(&middle(b)));
-            let target = order.into_iter().find(|o| {
+            let (target, simulated) = order.into_iter().find_map(|o| {
                 let mut data = Data::new(&model).unwrap();
                 let r = run_trial(&mut data, &s.gripper, &top_down(o), &o.body, &config).unwrap();
-                !matches!(
+                let ended_early = matches!(
                     r.outcome,
                     Outcome::PregraspCollision | Outcome::ApproachCollision | Outcome::Unstable
-                )
+                );
+                (!ended_early).then_some((o, r.simulated_s))
             })?;
-            Some((model, s, target))
+            Some((model, s, target, simulated))
         })
         .collect();
-    let simulated: f64 = trials
-        .iter()
-        .map(|(model, scene, target)| {
-            let mut data = Data::new(model).unwrap();
-            let r = run_trial(
-                &mut data,
-                &scene.gripper,
-                &top_down(target),
-                &target.body,
-                &config,
-            );
-            r.unwrap().simulated_s
-        })
-        .sum();
     eprintln!(
         "completed trials: {} piles of {}, {:.2} s simulated on average",
         trials.len(),
         piles.len(),
-        simulated / trials.len() as f64
+        trials.iter().map(|t| t.3).sum::<f64>() / trials.len() as f64
     );
     let mut next = 0;
     c.bench_function("trial_pile_5_objects", |b| {
         b.iter(|| {
-            let (model, scene, target) = &trials[next];
+            let (model, scene, target, _) = &trials[next];
             next = (next + 1) % trials.len();
             let mut data = Data::new(model).unwrap();
             let grasp = top_down(target);
