@@ -115,8 +115,8 @@ pub fn unseen_fraction(
 ) -> f64 {
     let grid = SampleGrid::new(frame, b, step);
     let mut hidden = 0usize;
-    grid.visit_unseen(cloud, margin, |unseen| {
-        hidden += usize::from(unseen);
+    grid.count_unseen(cloud, margin, |unseen, _| {
+        hidden += unseen;
         true
     });
     hidden as f64 / grid.len() as f64
@@ -162,9 +162,9 @@ impl UnseenColumns {
         let enough = lo;
         let (mut hidden, mut left) = (0usize, total);
         let mut verdict = None;
-        grid.visit_unseen(cloud, margin, |unseen| {
-            left -= 1;
-            hidden += usize::from(unseen);
+        grid.count_unseen(cloud, margin, |unseen, cells| {
+            left -= cells;
+            hidden += unseen;
             if hidden >= enough {
                 verdict = Some(true);
             } else if hidden + left < enough {
@@ -222,13 +222,21 @@ impl SampleGrid {
         self.n.iter().product()
     }
 
-    /// Calls `visit` with whether each cell centre lies more than `margin` m
-    /// behind the reading at its pixel (nearest pixel centre), a along the
-    /// outer loop, n the inner, until `visit` returns false. A centre outside
-    /// the image, at a pixel with no reading, or at or behind the camera is seen.
-    fn visit_unseen(&self, cloud: &Cloud, margin: f64, mut visit: impl FnMut(bool) -> bool) {
+    /// Calls `visit` with how many cell centres of each group lie more than
+    /// `margin` m behind the reading at their pixel (nearest pixel centre),
+    /// and how many cells the group has: a along the outer loop, n the inner,
+    /// [`LANES`] cells along n a group, until `visit` returns false. A centre
+    /// outside the image, at a pixel with no reading, or at or behind the
+    /// camera is seen.
+    fn count_unseen(
+        &self,
+        cloud: &Cloud,
+        margin: f64,
+        mut visit: impl FnMut(usize, usize) -> bool,
+    ) {
         let k = &cloud.intrinsics;
         let [fx, fy, cx, cy] = [k.fx, k.fy, k.cx, k.cy].map(f64x4::splat);
+        let (near, margin) = (f64x4::splat(1e-3), f64x4::splat(margin));
         let frame = &self.frame;
         for i in 0..self.n[0] {
             let a = frame.center + frame.closing * self.at(0, i);
@@ -238,25 +246,19 @@ impl SampleGrid {
                     // The centres `af + nu` and their pixels' coordinates,
                     // `f p.x / p.z + c` as one centre at a time has it.
                     let p = [0, 1, 2].map(|c| f64x4::splat(af[c]) + nu[c]);
-                    let u = (fx * p[0] / p[2] + cx).to_array();
-                    let v = (fy * p[1] / p[2] + cy).to_array();
-                    let z = p[2].to_array();
+                    let (in_u, u) = nearest_lanes(fx * p[0] / p[2] + cx, cloud.width);
+                    let (in_v, v) = nearest_lanes(fy * p[1] / p[2] + cy, cloud.height);
+                    let looked_up = p[2].simd_gt(near) & in_u & in_v;
+                    // Always in the image (a lane outside has index 0); the
+                    // mask drops what a lane outside read.
+                    let reading: [f64; LANES] =
+                        std::array::from_fn(|l| f64::from(cloud.depth[v[l] * cloud.width + u[l]]));
+                    let reading = f64x4::from(reading);
+                    let unseen = looked_up & reading.is_finite() & p[2].simd_gt(reading + margin);
                     let cells = (self.n[2] - g * LANES).min(LANES);
-                    for l in 0..cells {
-                        let unseen = z[l] > 1e-3
-                            && match (
-                                nearest_index(u[l], cloud.width),
-                                nearest_index(v[l], cloud.height),
-                            ) {
-                                (Some(u), Some(v)) => {
-                                    let reading = cloud.depth[v * cloud.width + u] as f64;
-                                    reading.is_finite() && z[l] > reading + margin
-                                }
-                                _ => false,
-                            };
-                        if !visit(unseen) {
-                            return;
-                        }
+                    let hidden = (unseen.to_bitmask() & ((1 << cells) - 1)).count_ones();
+                    if !visit(hidden as usize, cells) {
+                        return;
                     }
                 }
             }
@@ -264,16 +266,16 @@ impl SampleGrid {
     }
 }
 
-/// `x.round()` (halves away from zero) as an index below `n`, None outside
-/// [0, n): computed by truncation, whose remainder is exact, because
+/// `x.round()` (halves away from zero) in each lane as an index below `n`:
+/// whether it is in [0, n) (a lane mask), and the index (0 in a lane
+/// outside). Computed by truncation, whose remainder is exact, because
 /// `round` is a library call on this target and this is the hot loop.
 #[inline]
-fn nearest_index(x: f64, n: usize) -> Option<usize> {
-    if !(x > -0.5 && x < n as f64 - 0.5) {
-        return None;
-    }
-    let t = x as usize; // towards zero: 0 for x in (-0.5, 0)
-    Some(if x - t as f64 >= 0.5 { t + 1 } else { t })
+fn nearest_lanes(x: f64x4, n: usize) -> (f64x4, [usize; LANES]) {
+    let inside = x.simd_gt(f64x4::splat(-0.5)) & x.simd_lt(f64x4::splat(n as f64 - 0.5));
+    let t = x.trunc(); // towards zero: -0 for x in (-0.5, 0)
+    let index = t + ((x - t).simd_ge(f64x4::splat(0.5)) & f64x4::ONE);
+    (inside, (inside & index).to_array().map(|i| i as usize))
 }
 
 /// How many cloud points inside a box pass `test` (on their local coordinates).
@@ -476,8 +478,53 @@ mod tests {
         assert!(shares_seen.iter().any(|&f| f <= 0.25));
     }
 
+    /// The unseen share, cell by cell as its definition says: the cell
+    /// centre in camera coordinates, its nearest pixel, the reading there.
     #[test]
-    fn the_nearest_index_rounds_halves_away_from_zero_as_round_does() {
+    fn the_unseen_share_is_that_of_the_cell_centres_behind_the_readings() {
+        let cloud = cloud();
+        let k = &cloud.intrinsics;
+        let step = 0.005;
+        let mut shares = Vec::new();
+        for frame in frames() {
+            for b in boxes() {
+                for margin in [0.0, 0.01] {
+                    let n =
+                        [0, 1, 2].map(|a| (((b.hi[a] - b.lo[a]) / step).ceil() as usize).max(1));
+                    let at = |a: usize, i: usize| {
+                        b.lo[a] + (b.hi[a] - b.lo[a]) * (i as f64 + 0.5) / n[a] as f64
+                    };
+                    let mut hidden = 0usize;
+                    for i in 0..n[0] {
+                        for j in 0..n[1] {
+                            for l in 0..n[2] {
+                                let p = frame.to_camera(Vector3::new(at(0, i), at(1, j), at(2, l)));
+                                let [u, v] = k.pixel(&p).map(f64::round);
+                                let inside = u >= 0.0
+                                    && v >= 0.0
+                                    && u < cloud.width as f64
+                                    && v < cloud.height as f64;
+                                if p.z > 1e-3 && inside {
+                                    let reading =
+                                        cloud.depth[v as usize * cloud.width + u as usize] as f64;
+                                    hidden +=
+                                        usize::from(reading.is_finite() && p.z > reading + margin);
+                                }
+                            }
+                        }
+                    }
+                    let expected = hidden as f64 / n.iter().product::<usize>() as f64;
+                    let share = unseen_fraction(&cloud, &frame, &b, step, margin);
+                    assert_eq!(share, expected, "margin {margin}");
+                    shares.push(share);
+                }
+            }
+        }
+        assert!(shares.iter().any(|&s| s > 0.0 && s < 1.0), "{shares:?}");
+    }
+
+    #[test]
+    fn the_nearest_lanes_round_halves_away_from_zero_as_round_does() {
         let n = 640;
         let reference = |x: f64| {
             let r = x.round();
@@ -501,11 +548,22 @@ mod tests {
             -1e300,
             f64::NAN,
         ];
-        for x in tricky
+        let xs: Vec<f64> = tricky
             .into_iter()
             .chain((0..20000).map(|k| -3.0 + k as f64 * 0.0323))
-        {
-            assert_eq!(nearest_index(x, n), reference(x), "{x}");
+            .collect();
+        // Each value in each lane, beside others.
+        for (k, &x) in xs.iter().enumerate() {
+            for lane in 0..LANES {
+                let mut lanes = [0.0, -7.0, 300.5, f64::NAN];
+                lanes[lane] = x;
+                let (inside, index) = nearest_lanes(f64x4::from(lanes), n);
+                let inside = inside.to_bitmask() & (1 << lane) != 0;
+                assert_eq!(inside.then_some(index[lane]), reference(x), "{x} ({k})");
+                if !inside {
+                    assert_eq!(index[lane], 0);
+                }
+            }
         }
     }
 }
