@@ -330,8 +330,13 @@ pub fn for_each_in_box(
             (lo.min(z), hi.max(z))
         });
     let (z_lo, z_hi) = (z_lo - 1e-6, z_hi + 1e-6);
+    // The three axes in lanes 0-2 (lane 3 never rules a run out).
+    let axes = |x: Vector3<f64>, rest: f64| f64x4::from([x[0], x[1], x[2], rest]);
+    let (b_lanes, d_lanes) = (axes(b_step, 0.0), axes(d, 0.0));
+    let (lo_lanes, hi_lanes) = (axes(b.lo, f64::MIN), axes(b.hi, f64::MAX));
     for v in v0..v1 {
         let a0 = rows * Vector3::new((u0 as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
+        let a_lanes = axes(a0, 0.0);
         let row = v * cloud.width;
         for run in u0 / RUN..u1.div_ceil(RUN) {
             let (near, far) = cloud.runs.at(v, run);
@@ -339,6 +344,21 @@ pub fn for_each_in_box(
                 continue;
             }
             let (first, end) = ((run * RUN).max(u0), ((run + 1) * RUN).min(u1));
+            // Each pixel's local coordinates are rounded sums and products
+            // of terms that lie between those of the run's end pixels and
+            // its depth range: rounding is monotone, so the same sums and
+            // products of those bounds bound the pixels' (to the bit), and
+            // a run they put outside the box holds no point in it.
+            let at = |u: usize| a_lanes + b_lanes * f64x4::splat((u - u0) as f64);
+            let (g1, g2) = (at(first), at(end - 1));
+            let (g_lo, g_hi) = (g1.min(g2), g1.max(g2));
+            let (z_near, z_far) = (f64x4::splat(near as f64), f64x4::splat(far as f64));
+            let corners = [g_lo * z_near, g_lo * z_far, g_hi * z_near, g_hi * z_far];
+            let lowest = corners.iter().fold(corners[0], |m, &c| m.min(c)) - d_lanes;
+            let highest = corners.iter().fold(corners[0], |m, &c| m.max(c)) - d_lanes;
+            if (highest.simd_lt(lo_lanes) | lowest.simd_gt(hi_lanes)).any() {
+                continue;
+            }
             for start in (first..end).step_by(LANES) {
                 let lanes = (end - start).min(LANES);
                 // A whole group is one load; one cut short repeats its last pixel.
