@@ -344,6 +344,9 @@ pub fn for_each_in_box(
                 continue;
             }
             let (first, end) = ((run * RUN).max(u0), ((run + 1) * RUN).min(u1));
+            if first >= end {
+                continue; // a box wholly beside the image, in a row's last run
+            }
             // Each pixel's local coordinates are rounded sums and products
             // of terms that lie between those of the run's end pixels and
             // its depth range: rounding is monotone, so the same sums and
@@ -470,6 +473,31 @@ mod tests {
             }
         }
         assert!(found_any);
+    }
+
+    /// A box that projects wholly beside the image, on an image whose
+    /// width is no whole number of runs: nothing in it, and no panic.
+    #[test]
+    fn a_box_beside_the_image_holds_nothing() {
+        let cloud = Cloud::of_depths(Intrinsics::from_fovy(45.0, 200, 150), |_, _| 0.7);
+        assert_ne!(cloud.width % RUN, 0);
+        let normal = -Vector3::z();
+        let frame = |x: f64| HandleFrame {
+            center: Vector3::new(x, 0.0, 0.7),
+            closing: Vector3::x(),
+            finger: normal.cross(&Vector3::x()),
+            normal,
+        };
+        let b = LocalBox::new((-0.01, 0.01), (-0.01, 0.01), (-0.01, 0.01));
+        for x in [-2.0, 2.0] {
+            assert_eq!(
+                image_bounds(&cloud, &frame(x), &b).0,
+                image_bounds(&cloud, &frame(x), &b).2
+            );
+            assert!(pixels_in_box(&cloud, &frame(x), &b).is_empty());
+        }
+        // The same box in view holds the plane's points.
+        assert!(!pixels_in_box(&cloud, &frame(0.0), &b).is_empty());
     }
 
     #[test]
