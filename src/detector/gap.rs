@@ -544,11 +544,13 @@ fn examine_gap_at(
         blocked_points,
         pass_gap: false,
     };
-    // What is known so far must pass before the costly tests are made.
-    if !explain
-        && h.reason(config.gap_noise_points, config.max_unseen_fraction)
-            .is_some()
-    {
+    // Without `explain`, what is known so far must pass before each costly test.
+    let stops = |h: &GapHypothesis| {
+        !explain
+            && h.reason(config.gap_noise_points, config.max_unseen_fraction)
+                .is_some()
+    };
+    if stops(&h) {
         return None;
     }
     // The fingers at the grasp must not go where the camera cannot see: the
@@ -559,10 +561,7 @@ fn examine_gap_at(
         unseen_fraction(cloud, &frame, &below_top, 0.005, config.unseen_margin)
     };
     h.unseen = [unseen(1.0), unseen(-1.0)];
-    if !explain
-        && h.reason(config.gap_noise_points, config.max_unseen_fraction)
-            .is_some()
-    {
+    if stops(&h) {
         return None;
     }
     h.palm_points = palm_points(

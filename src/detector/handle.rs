@@ -310,6 +310,11 @@ pub fn for_each_in_box(
     mut visit: impl FnMut(usize, Vector3<f64>),
 ) {
     let (u0, v0, u1, v1) = image_bounds(cloud, frame, b);
+    if u0 >= u1 {
+        // Wholly beside the image: no run to search (the run range below
+        // would still hold a row's last run, with no pixel of it in range).
+        return;
+    }
     let k = &cloud.intrinsics;
     // Along a row the camera ray is linear in u, so the local coordinates of
     // the point at depth z are z (A + u B) - d with A, B fixed for the row.
@@ -344,9 +349,6 @@ pub fn for_each_in_box(
                 continue;
             }
             let (first, end) = ((run * RUN).max(u0), ((run + 1) * RUN).min(u1));
-            if first >= end {
-                continue; // a box wholly beside the image, in a row's last run
-            }
             // Each pixel's local coordinates are rounded sums and products
             // of terms that lie between those of the run's end pixels and
             // its depth range: rounding is monotone, so the same sums and
@@ -490,10 +492,8 @@ mod tests {
         };
         let b = LocalBox::new((-0.01, 0.01), (-0.01, 0.01), (-0.01, 0.01));
         for x in [-2.0, 2.0] {
-            assert_eq!(
-                image_bounds(&cloud, &frame(x), &b).0,
-                image_bounds(&cloud, &frame(x), &b).2
-            );
+            let (u0, _, u1, _) = image_bounds(&cloud, &frame(x), &b);
+            assert_eq!(u0, u1);
             assert!(pixels_in_box(&cloud, &frame(x), &b).is_empty());
         }
         // The same box in view holds the plane's points.
