@@ -6,16 +6,65 @@ use nalgebra::Vector2;
 
 /// Convex hull, counter-clockwise, by Andrew's monotone chain; collinear
 /// points are dropped. Fewer than three distinct points return themselves.
+/// The chain sorts only [`hull_candidates`]: a face of a few hundred
+/// thousand pixels has a few dozen hull vertices, and sorting them all was
+/// most of a frame's segmentation time.
 pub fn convex_hull(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
-    let mut p: Vec<Vector2<f64>> = points.to_vec();
+    monotone_chain(hull_candidates(points))
+}
+
+/// The points that may lie on the convex hull: all but those inside the
+/// polygon of the extreme points along eight directions (Akl & Toussaint
+/// 1978) by more than a margin a million times the cross products'
+/// rounding, so that no point the chain could keep is dropped.
+fn hull_candidates(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+    // Directions counter-clockwise from +x, 45 degrees apart.
+    let along = |p: &Vector2<f64>| {
+        let (x, y) = (p.x, p.y);
+        [x, x + y, y, y - x, -x, -x - y, -y, x - y]
+    };
+    let Some(first) = points.first() else {
+        return Vec::new();
+    };
+    let (mut best, mut extreme) = (along(first), [*first; 8]);
+    for p in points {
+        for (k, d) in along(p).into_iter().enumerate() {
+            if d > best[k] {
+                (best[k], extreme[k]) = (d, *p);
+            }
+        }
+    }
+    let mut corners: Vec<Vector2<f64>> = extreme.to_vec();
+    corners.dedup();
+    while corners.len() > 1 && corners.first() == corners.last() {
+        corners.pop();
+    }
+    if corners.len() < 3 {
+        return points.to_vec();
+    }
+    let span = points
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.x.abs()).max(p.y.abs()));
+    let margin = 1e-9 * span * span;
+    let edges: Vec<_> = (0..corners.len())
+        .map(|k| (corners[k], corners[(k + 1) % corners.len()]))
+        .collect();
+    let inside = |q: &Vector2<f64>| edges.iter().all(|(a, b)| cross(a, b, q) > margin);
+    points.iter().copied().filter(|q| !inside(q)).collect()
+}
+
+/// (a - o) x (b - o): positive where o, a, b turn counter-clockwise.
+fn cross(o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+}
+
+/// Andrew's monotone chain over these points.
+fn monotone_chain(mut p: Vec<Vector2<f64>>) -> Vec<Vector2<f64>> {
     p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     p.dedup();
     if p.len() < 3 {
         return p;
     }
-    let cross = |o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>| {
-        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
-    };
     let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(2 * p.len());
     for pass in [&p[..], &p.iter().rev().copied().collect::<Vec<_>>()[..]] {
         let start = hull.len();
@@ -74,6 +123,65 @@ mod tests {
             }
         }
         pts
+    }
+
+    /// Point sets of the shapes faces take: uniform squares and discs,
+    /// Gaussian blobs, grids (whole rows of collinear points, exact ties),
+    /// rotated, noisy and far from the origin.
+    fn point_sets() -> Vec<Vec<Vector2<f64>>> {
+        use rand_chacha::ChaCha8Rng;
+        use rand_chacha::rand_core::SeedableRng;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut uniform = move || crate::geometry::uniform(&mut rng);
+        let mut sets = Vec::new();
+        for n in [3, 10, 1000, 50_000] {
+            let square = (0..n).map(|_| Vector2::new(uniform() - 0.5, uniform() * 0.3));
+            sets.push(square.collect());
+            let disc = (0..n).map(|_| {
+                let (r, t) = (uniform().sqrt() * 0.2, uniform() * std::f64::consts::TAU);
+                Vector2::new(r * t.cos(), r * t.sin())
+            });
+            sets.push(disc.collect());
+            let blob = (0..n).map(|_| {
+                let (r, t) = ((-2.0 * (1.0 - uniform()).ln()).sqrt(), uniform() * 6.3);
+                Vector2::new(0.05 * r * t.cos() + 3.0, 0.02 * r * t.sin() - 1.0)
+            });
+            sets.push(blob.collect());
+        }
+        for angle in [0.0, 0.3, std::f64::consts::FRAC_PI_4] {
+            sets.push(rotated_square(angle, 0.1));
+            let noisy = rotated_square(angle, 0.1)
+                .into_iter()
+                .map(|p| p + Vector2::new(uniform() - 0.5, uniform() - 0.5) * 1e-4);
+            sets.push(noisy.collect());
+        }
+        let far = rotated_square(0.2, 0.05)
+            .into_iter()
+            .map(|p| p + Vector2::new(40.0, -7.0));
+        sets.push(far.collect());
+        sets
+    }
+
+    #[test]
+    fn the_hull_of_the_candidates_is_the_hull_of_all_points() {
+        for (k, points) in point_sets().into_iter().enumerate() {
+            let all = monotone_chain(points.clone());
+            assert_eq!(
+                convex_hull(&points),
+                all,
+                "set {k} of {} points",
+                points.len()
+            );
+        }
+    }
+
+    #[test]
+    fn the_candidates_leave_out_the_inside_of_a_large_face() {
+        let sets = point_sets();
+        let square = &sets[9]; // 50 000 uniform points in a rectangle
+        assert_eq!(square.len(), 50_000);
+        let kept = hull_candidates(square).len();
+        assert!(kept < square.len() / 20, "{kept} of {} kept", square.len());
     }
 
     #[test]
