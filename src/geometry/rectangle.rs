@@ -13,11 +13,14 @@ pub fn convex_hull(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
     monotone_chain(hull_candidates(points))
 }
 
-/// The points that may lie on the convex hull: all but those inside the
-/// polygon of the extreme points along eight directions (Akl & Toussaint
-/// 1978) by more than a margin a million times the cross products'
-/// rounding, so that no point the chain could keep is dropped.
+/// The points that may lie on the convex hull: all but those inside a
+/// polygon of the points' own extremes along eight directions (Akl &
+/// Toussaint 1978) by more than a margin a million times the rounding of
+/// its edge tests, so that no point the chain could keep is dropped. A
+/// polygon of any of the points lies inside their hull, so the extremes
+/// are those of every `SUBSAMPLE`th point.
 fn hull_candidates(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+    const SUBSAMPLE: usize = 8;
     // Directions counter-clockwise from +x, 45 degrees apart.
     let along = |p: &Vector2<f64>| {
         let (x, y) = (p.x, p.y);
@@ -27,7 +30,7 @@ fn hull_candidates(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
         return Vec::new();
     };
     let (mut best, mut extreme) = (along(first), [*first; 8]);
-    for p in points {
+    for p in points.iter().step_by(SUBSAMPLE) {
         for (k, d) in along(p).into_iter().enumerate() {
             if d > best[k] {
                 (best[k], extreme[k]) = (d, *p);
@@ -42,14 +45,29 @@ fn hull_candidates(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
     if corners.len() < 3 {
         return points.to_vec();
     }
-    let span = points
+    // A point inside the polygon is no farther out than its corners.
+    let span = corners
         .iter()
         .fold(0.0f64, |m, p| m.max(p.x.abs()).max(p.y.abs()));
     let margin = 1e-9 * span * span;
-    let edges: Vec<_> = (0..corners.len())
-        .map(|k| (corners[k], corners[(k + 1) % corners.len()]))
-        .collect();
-    let inside = |q: &Vector2<f64>| edges.iter().all(|(a, b)| cross(a, b, q) > margin);
+    // Edge k, corner a to b, as its inner half-plane n . q > c (n: a -> b
+    // turned left); eight edges, the first repeated where there are fewer.
+    let (mut nx, mut ny, mut c) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
+    for (k, a) in corners.iter().enumerate() {
+        let b = corners[(k + 1) % corners.len()];
+        (nx[k], ny[k]) = (a.y - b.y, b.x - a.x);
+        c[k] = nx[k] * a.x + ny[k] * a.y;
+    }
+    for k in corners.len()..8 {
+        (nx[k], ny[k], c[k]) = (nx[0], ny[0], c[0]);
+    }
+    let inside = |q: &Vector2<f64>| {
+        let mut all = true;
+        for k in 0..8 {
+            all &= nx[k] * q.x + ny[k] * q.y - c[k] > margin;
+        }
+        all
+    };
     points.iter().copied().filter(|q| !inside(q)).collect()
 }
 
