@@ -5,7 +5,7 @@
 use super::config::{DetectorConfig, Roi};
 #[cfg(test)]
 use crate::geometry::eigen::Symmetric3;
-use crate::geometry::eigen::Symmetric3f64x4;
+use crate::geometry::eigen::{Symmetric3f64x4, Symmetric3x8};
 use crate::sensor::{Frame, Intrinsics};
 use nalgebra::Vector3;
 use wide::{f32x8, f64x4};
@@ -226,33 +226,36 @@ fn covariance(m: &[f64; 10]) -> Symmetric3 {
     }
 }
 
-/// The point counts and scatter matrices of four neighbourhoods' moments,
-/// side by side: per lane, 1 / N, the means, and the second moments over N
-/// less the means' products.
-fn covariance_lanes(m: &[[f64; 10]; 4]) -> (f64x4, Symmetric3f64x4) {
-    let lane = |k: usize| f64x4::from(std::array::from_fn::<f64, 4, _>(|l| m[l][k]));
-    let n = lane(0);
+/// The point counts and scatter matrices of four neighbourhoods' moments
+/// (`moment(k)`: moment k of each), side by side: per lane, 1 / N, the
+/// means, and the second moments over N less the means' products.
+fn covariance_lanes(moment: impl Fn(usize) -> f64x4) -> (f64x4, Symmetric3f64x4) {
+    let n = moment(0);
     let inv = f64x4::ONE / n;
-    let (x, y, z) = (lane(1) * inv, lane(2) * inv, lane(3) * inv);
+    let (x, y, z) = (moment(1) * inv, moment(2) * inv, moment(3) * inv);
     let cov = Symmetric3f64x4 {
-        xx: lane(4) * inv - x * x,
-        xy: lane(5) * inv - x * y,
-        xz: lane(6) * inv - x * z,
-        yy: lane(7) * inv - y * y,
-        yz: lane(8) * inv - y * z,
-        zz: lane(9) * inv - z * z,
+        xx: moment(4) * inv - x * x,
+        xy: moment(5) * inv - x * y,
+        xz: moment(6) * inv - x * z,
+        yy: moment(7) * inv - y * y,
+        yz: moment(8) * inv - y * z,
+        zz: moment(9) * inv - z * z,
     };
     (n, cov)
 }
 
-/// Up to four pixels of a row waiting for their normals, solved together.
+/// Pixels whose normals are solved together, one per f32 lane.
+const BATCH: usize = 8;
+
+/// Up to [`BATCH`] pixels of a row waiting for their normals.
 #[derive(Default)]
 struct Batch {
     len: usize,
-    pixel: [usize; 4],
-    point: [Vector3<f32>; 4],
-    /// Their neighbourhoods' moments.
-    moments: [[f64; 10]; 4],
+    pixel: [usize; BATCH],
+    point: [Vector3<f32>; BATCH],
+    /// Their neighbourhoods' moments (pixel-major: stored as each window's
+    /// sums come, whole; moment-major stores stalled the loads that follow).
+    moments: [[f64; 10]; BATCH],
 }
 
 impl Batch {
@@ -267,7 +270,7 @@ impl Batch {
         (self.pixel[self.len], self.point[self.len]) = (u, at);
         self.moments[self.len] = moments;
         self.len += 1;
-        if self.len == 4 {
+        if self.len == BATCH {
             self.flush(normals, curvature);
         }
     }
@@ -281,13 +284,19 @@ impl Batch {
             return;
         }
         // Empty lanes solve a copy of the first.
-        let lanes = std::array::from_fn(|l| self.moments[if l < self.len { l } else { 0 }]);
-        let (n, cov) = covariance_lanes(&lanes);
-        let trace = cov.trace();
+        let first = self.moments[0];
+        self.moments[self.len..].fill(first);
+        let groups = [0, 4].map(|first| {
+            covariance_lanes(|k| f64x4::from(std::array::from_fn(|l| self.moments[first + l][k])))
+        });
         let zero = f64x4::ZERO;
-        let spread = !n.simd_lt(f64x4::splat(6.0)) & trace.simd_gt(zero) & trace.is_finite();
-        let spread = spread.to_bitmask();
-        let (smallest, vector) = cov.unit_trace().smallest_eigenpair();
+        let spread = groups.iter().enumerate().fold(0u32, |mask, (g, (n, cov))| {
+            let trace = cov.trace();
+            let spread = !n.simd_lt(f64x4::splat(6.0)) & trace.simd_gt(zero) & trace.is_finite();
+            mask | spread.to_bitmask() << (4 * g)
+        });
+        let (smallest, vector) =
+            Symmetric3x8::of_unit_trace([&groups[0].1, &groups[1].1]).smallest_eigenpair();
         let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
         for l in (0..self.len).filter(|l| spread & (1 << l) != 0) {
             let mut n = Vector3::new(vector[0][l], vector[1][l], vector[2][l]);
@@ -328,7 +337,7 @@ fn normal_error(m: &[f64; 10]) -> f64 {
 /// `max_error`: the scalar steps in f64 lanes, the same operations each (a
 /// test holds it to the scalar `normal_error`).
 fn too_uncertain(m: &[[f64; 10]; 4], max_error: f64) -> [bool; 4] {
-    let (n, cov) = covariance_lanes(m);
+    let (n, cov) = covariance_lanes(|k| f64x4::from(std::array::from_fn(|l| m[l][k])));
     let min = cov.smallest_eigenvalue();
     let mid = cov.middle_eigenvalue(min);
     let error = (min.max(f64x4::ZERO) / (n * mid)).sqrt();

@@ -2,7 +2,7 @@
 //! must cost a few hundred flops, not an iterative solver.
 
 use nalgebra::{Matrix3, Vector2, Vector3};
-use wide::{f32x4, f64x4};
+use wide::{f32x8, f64x4};
 
 /// A symmetric 3x3 matrix by its six distinct entries (a scatter matrix).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -119,28 +119,43 @@ impl Symmetric3 {
     }
 }
 
-/// Four symmetric 3x3 matrices side by side, one per f32 lane.
+/// Eight symmetric 3x3 matrices side by side, one per f32 lane.
 #[derive(Clone, Copy, Debug)]
-pub struct Symmetric3x4 {
-    pub xx: f32x4,
-    pub xy: f32x4,
-    pub xz: f32x4,
-    pub yy: f32x4,
-    pub yz: f32x4,
-    pub zz: f32x4,
+pub struct Symmetric3x8 {
+    pub xx: f32x8,
+    pub xy: f32x8,
+    pub xz: f32x8,
+    pub yy: f32x8,
+    pub yz: f32x8,
+    pub zz: f32x8,
 }
 
-impl Symmetric3x4 {
-    /// Four matrices, each scaled to trace 1 (a scatter matrix's shape,
-    /// whose eigenvalues are then fractions of the spread and fit f32).
-    pub fn of_unit_trace(m: [Symmetric3; 4]) -> Symmetric3x4 {
-        Symmetric3f64x4::new(m).unit_trace()
+impl Symmetric3x8 {
+    /// Two groups of four matrices, each matrix scaled to trace 1 (times
+    /// 1 / trace, in f64; a scatter matrix's shape, whose eigenvalues are
+    /// then fractions of the spread and fit f32), lanes 0-3 the first group's.
+    pub fn of_unit_trace(groups: [&Symmetric3f64x4; 2]) -> Symmetric3x8 {
+        let scales = groups.map(|m| f64x4::ONE / m.trace());
+        let lanes = |entry: fn(&Symmetric3f64x4) -> f64x4| {
+            let scaled = [0, 1].map(|g| (entry(groups[g]) * scales[g]).to_array());
+            f32x8::from(std::array::from_fn::<f32, 8, _>(|l| {
+                scaled[l / 4][l % 4] as f32
+            }))
+        };
+        Symmetric3x8 {
+            xx: lanes(|m| m.xx),
+            xy: lanes(|m| m.xy),
+            xz: lanes(|m| m.xz),
+            yy: lanes(|m| m.yy),
+            yz: lanes(|m| m.yz),
+            zz: lanes(|m| m.zz),
+        }
     }
 
     /// Per lane, [`Symmetric3::smallest_eigenvalue`] (the same three Newton
     /// steps, a lane stopping where the scalar loop breaks) and
     /// [`Symmetric3::eigenvector`] for it; the vector is NaN where degenerate.
-    pub fn smallest_eigenpair(&self) -> (f32x4, [f32x4; 3]) {
+    pub fn smallest_eigenpair(&self) -> (f32x8, [f32x8; 3]) {
         let tr = self.xx + self.yy + self.zz;
         let c2 = self.xx * self.yy - self.xy * self.xy + self.xx * self.zz - self.xz * self.xz
             + self.yy * self.zz
@@ -148,26 +163,26 @@ impl Symmetric3x4 {
         let det = self.xx * (self.yy * self.zz - self.yz * self.yz)
             - self.xy * (self.xy * self.zz - self.yz * self.xz)
             + self.xz * (self.xy * self.yz - self.yy * self.xz);
-        let (mut x, mut going) = (f32x4::ZERO, f32x4::ZERO.simd_eq(f32x4::ZERO));
-        let three = f32x4::splat(3.0);
+        let (mut x, mut going) = (f32x8::ZERO, f32x8::ZERO.simd_eq(f32x8::ZERO));
+        let three = f32x8::splat(3.0);
         for _ in 0..3 {
             let p = ((tr - x) * x - c2) * x + det;
             let dp = (tr * 2.0 - three * x) * x - c2;
             let next = x - p / dp;
-            going = going & dp.simd_lt(f32x4::ZERO) & next.simd_gt(x) & next.is_finite();
+            going = going & dp.simd_lt(f32x8::ZERO) & next.simd_gt(x) & next.is_finite();
             x = going.bitselect(next, x);
         }
         let r0 = [self.xx - x, self.xy, self.xz];
         let r1 = [self.xy, self.yy - x, self.yz];
         let r2 = [self.xz, self.yz, self.zz - x];
-        let cross = |a: &[f32x4; 3], b: &[f32x4; 3]| {
+        let cross = |a: &[f32x8; 3], b: &[f32x8; 3]| {
             [
                 a[1] * b[2] - a[2] * b[1],
                 a[2] * b[0] - a[0] * b[2],
                 a[0] * b[1] - a[1] * b[0],
             ]
         };
-        let norm2 = |c: &[f32x4; 3]| c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        let norm2 = |c: &[f32x8; 3]| c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
         let (c01, c02, c12) = (cross(&r0, &r1), cross(&r0, &r2), cross(&r1, &r2));
         let (n01, n02, n12) = (norm2(&c01), norm2(&c02), norm2(&c12));
         let first = n01.simd_ge(n02) & n01.simd_ge(n12);
@@ -177,7 +192,7 @@ impl Symmetric3x4 {
         let n = n2.sqrt();
         // Degenerate (or NaN) lanes divide by NaN.
         let n =
-            (n.simd_gt(f32x4::splat(1e-30)) & n.is_finite()).bitselect(n, f32x4::splat(f32::NAN));
+            (n.simd_gt(f32x8::splat(1e-30)) & n.is_finite()).bitselect(n, f32x8::splat(f32::NAN));
         (x, [pick(0) / n, pick(1) / n, pick(2) / n])
     }
 }
@@ -209,21 +224,6 @@ impl Symmetric3f64x4 {
 
     pub fn trace(&self) -> f64x4 {
         self.xx + self.yy + self.zz
-    }
-
-    /// Each matrix scaled to trace 1 (times 1 / trace, in f64), in f32 lanes:
-    /// [`Symmetric3x4::of_unit_trace`].
-    pub fn unit_trace(&self) -> Symmetric3x4 {
-        let scale = f64x4::ONE / self.trace();
-        let f32_lanes = |a: f64x4| f32x4::from((a * scale).to_array().map(|v| v as f32));
-        Symmetric3x4 {
-            xx: f32_lanes(self.xx),
-            xy: f32_lanes(self.xy),
-            xz: f32_lanes(self.xz),
-            yy: f32_lanes(self.yy),
-            yz: f32_lanes(self.yz),
-            zz: f32_lanes(self.zz),
-        }
     }
 
     fn minors(&self) -> f64x4 {
@@ -326,9 +326,10 @@ mod tests {
     }
 
     #[test]
-    fn four_lanes_solve_as_the_scalar_method_does() {
+    fn eight_lanes_solve_as_the_scalar_method_does() {
         // Surface-like scatters (a tilted plane with some noise), a curved
-        // patch and a degenerate line, side by side.
+        // patch and a degenerate line, side by side, then again in the other
+        // group of four lanes in the reverse order.
         let planes = [
             Matrix3::new(4.0, 1.0, 0.05, 1.0, 3.0, 0.02, 0.05, 0.02, 0.01),
             Matrix3::new(2.0, -0.3, 0.4, -0.3, 1.0, 0.1, 0.4, 0.1, 0.2),
@@ -336,17 +337,25 @@ mod tests {
             Matrix3::new(1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0),
         ];
         let scalar = planes.map(|m| Symmetric3::from(&m));
-        let (smallest, vector) = Symmetric3x4::of_unit_trace(scalar).smallest_eigenpair();
+        let mut reversed = scalar;
+        reversed.reverse();
+        let groups = [scalar, reversed].map(Symmetric3f64x4::new);
+        let (smallest, vector) =
+            Symmetric3x8::of_unit_trace([&groups[0], &groups[1]]).smallest_eigenpair();
         let (smallest, vector) = (smallest.to_array(), vector.map(|c| c.to_array()));
-        for (l, m) in scalar.iter().enumerate().take(3) {
+        for l in 0..8 {
+            let m = if l < 4 { scalar[l] } else { reversed[l - 4] };
+            if l == 3 || l == 4 {
+                // Rank one: every row cross product vanishes, so there is no normal.
+                assert!(vector[0][l].is_nan(), "lane {l}");
+                continue;
+            }
             let exact = m.eigenvalues()[2] / m.trace();
             assert!((smallest[l] as f64 - exact).abs() < 1e-6, "lane {l}");
             let v = Vector3::new(vector[0][l], vector[1][l], vector[2][l]).cast::<f64>();
             let truth = m.eigenvector(m.eigenvalues()[2]).unwrap();
             assert!(v.dot(&truth).abs() > 1.0 - 1e-6, "lane {l}: {v} vs {truth}");
         }
-        // Rank one: every row cross product vanishes, so there is no normal.
-        assert!(vector[0][3].is_nan());
     }
 
     #[test]
