@@ -208,7 +208,9 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
         return None;
     }
     // Every 4th valid point is plenty for a plane and keeps this fast; kept
-    // as three coordinate arrays, the layout the inlier count vectorises on.
+    // as three coordinate arrays, the layout the inlier count vectorises on,
+    // in the cloud's f32 (widened to f64 where read, exactly: half the
+    // memory each of the 200 counts streams through).
     let capacity = cloud.len().div_ceil(4);
     let (mut xs, mut ys, mut zs) = (
         Vec::with_capacity(capacity),
@@ -220,15 +222,15 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
         .map(|i| cloud.point(i))
         .filter(|p| p.z.is_finite())
     {
-        xs.push(p.x as f64);
-        ys.push(p.y as f64);
-        zs.push(p.z as f64);
+        xs.push(p.x);
+        ys.push(p.y);
+        zs.push(p.z);
     }
     let count = xs.len();
     if count < 3 {
         return None;
     }
-    let point = |i: usize| Vector3::new(xs[i], ys[i], zs[i]);
+    let point = |i: usize| Vector3::new(xs[i], ys[i], zs[i]).cast::<f64>();
     let tol = config.support_distance;
     let mut state = config.support_seed;
     let mut best: Option<(usize, Vector3<f64>, f64)> = None;
@@ -253,7 +255,10 @@ pub fn find_support(cloud: &Cloud, config: &DetectorConfig) -> Option<Support> {
                 .iter()
                 .zip(&ys[start..end])
                 .zip(&zs[start..end]))
-            .map(|((x, y), z)| usize::from((n.x * x + n.y * y + n.z * z + d).abs() < tol))
+            .map(|((&x, &y), &z)| {
+                let (x, y, z) = (f64::from(x), f64::from(y), f64::from(z));
+                usize::from((n.x * x + n.y * y + n.z * z + d).abs() < tol)
+            })
             .sum::<usize>();
             if inliers + (count - end) < to_beat {
                 break;
