@@ -211,14 +211,16 @@ pub struct Symmetric3f64x4 {
 
 impl Symmetric3f64x4 {
     pub fn new(m: [Symmetric3; 4]) -> Symmetric3f64x4 {
-        let lanes = |f: fn(&Symmetric3) -> f64| f64x4::from(m.map(|a| f(&a)));
+        let [xx, xy, xz, yy, yz, zz] = std::array::from_fn(|e| {
+            f64x4::from(m.map(|a| [a.xx, a.xy, a.xz, a.yy, a.yz, a.zz][e]))
+        });
         Symmetric3f64x4 {
-            xx: lanes(|a| a.xx),
-            xy: lanes(|a| a.xy),
-            xz: lanes(|a| a.xz),
-            yy: lanes(|a| a.yy),
-            yz: lanes(|a| a.yz),
-            zz: lanes(|a| a.zz),
+            xx,
+            xy,
+            xz,
+            yy,
+            yz,
+            zz,
         }
     }
 
