@@ -726,7 +726,10 @@ impl Columns {
             group[LANES..].copy_from_slice(b);
             f32x8::from(group)
         };
-        let mut acc = [f32x8::ZERO; 10];
+        // The count is whole numbers, kept as integers off the vector adds
+        // (each lane's f32 count was exact; so is their sum); acc[k]: moment k + 1.
+        let mut counts = [0u32; 2];
+        let mut acc = [f32x8::ZERO; 9];
         // Every lane group of a row is whole but the last, which the row's end cuts.
         let lane = f32x8::from([0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 2.0, 3.0]);
         let tail = lane.simd_lt(f32x8::splat(((width - 1) % LANES + 1) as f32));
@@ -753,27 +756,30 @@ impl Columns {
                 let x = (pair(xa, xb) - ax) & on;
                 let y = (pair(ya, yb) - ay) & on;
                 let dz = (z - az) & on;
-                acc[0] += f32x8::ONE & on;
-                acc[1] += x;
-                acc[2] += y;
-                acc[3] += dz;
-                acc[4] += x * x;
-                acc[5] += x * y;
-                acc[6] += x * dz;
-                acc[7] += y * y;
-                acc[8] += y * dz;
-                acc[9] += dz * dz;
+                let bits = on.to_bitmask();
+                counts[0] += (bits & ((1 << LANES) - 1)).count_ones();
+                counts[1] += (bits >> LANES).count_ones();
+                acc[0] += x;
+                acc[1] += y;
+                acc[2] += dz;
+                acc[3] += x * x;
+                acc[4] += x * y;
+                acc[5] += x * dz;
+                acc[6] += y * y;
+                acc[7] += y * dz;
+                acc[8] += dz * dz;
             }
         }
         // Each window's moments: its four lanes summed in f64 in lane order.
         let lanes = acc.map(|a| a.to_array());
         for (half, out) in [out_a, out_b].into_iter().enumerate() {
             let first = half * LANES;
-            for (sum, moment) in out.iter_mut().zip(&lanes) {
+            out[0] = counts[half] as f64;
+            for (sum, moment) in out[1..].iter_mut().zip(&lanes) {
                 *sum = moment[first] as f64;
             }
             for l in first + 1..first + LANES {
-                for (sum, moment) in out.iter_mut().zip(&lanes) {
+                for (sum, moment) in out[1..].iter_mut().zip(&lanes) {
                     *sum += moment[l] as f64;
                 }
             }
@@ -947,6 +953,61 @@ mod tests {
                 assert!(n.dot(&truth) > 0.1f64.to_radians().cos(), "({u}, {v}): {n}");
             }
         }
+    }
+
+    /// The lane sums count exactly the window's readings on the centre's
+    /// surface (holes, the other side of a step and the lanes past a
+    /// window's last column left out), and their other moments are a plain
+    /// loop's within f32 rounding: windows 1 to 17 pixels wide, two at a time.
+    #[test]
+    fn lane_sums_on_a_surface_are_a_plain_loops() {
+        let f = frame(|u, v| match (u % 13, v % 11) {
+            (0, _) => f32::NAN,
+            (1..5, 2..6) => 0.45 + 0.001 * (u % 7) as f32,
+            _ => 0.6 + 0.002 * v as f32 - 0.001 * u as f32,
+        });
+        let columns = Columns::back_projected(&f, None);
+        let (w, ratio) = (160, DetectorConfig::default().discontinuity_ratio);
+        let plain = |r: &OnSurface| {
+            let (u0, v0, u1, v1) = r.window;
+            let mut m = [0.0f64; 10];
+            for i in (v0..v1).flat_map(|v| (u0..u1).map(move |u| v * w + u)) {
+                let q = columns.point(i);
+                if !same_surface(q.z, r.at.z, ratio) {
+                    continue;
+                }
+                let d = (q - r.at).cast::<f64>();
+                let terms = [1.0, d.x, d.y, d.z, d.x * d.x, d.x * d.y];
+                let more = [d.x * d.z, d.y * d.y, d.y * d.z, d.z * d.z];
+                for (s, t) in m.iter_mut().zip(terms.iter().chain(&more)) {
+                    *s += t;
+                }
+            }
+            m
+        };
+        let mut counted = 0.0;
+        for width in 1..=17 {
+            let requests: Vec<OnSurface> = [(3, 2), (20, 4), (41, 30), (100, 50), (7, 9)]
+                .iter()
+                .map(|&(u0, v0)| OnSurface {
+                    window: (u0, v0, u0 + width, v0 + 9),
+                    at: columns.point((v0 + 4) * w + u0 + width / 2),
+                })
+                .filter(|r| r.at.z.is_finite())
+                .collect();
+            let mut out = vec![[0.0; 10]; requests.len()];
+            columns.moments_on_surfaces(w, ratio, &requests, &mut out);
+            for (r, m) in requests.iter().zip(&out) {
+                let want = plain(r);
+                assert_eq!(m[0], want[0], "count, width {width}, {:?}", r.window);
+                for k in 1..10 {
+                    assert!((m[k] - want[k]).abs() < 1e-6, "moment {k}, width {width}");
+                }
+                counted += m[0];
+            }
+        }
+        // The windows hold both surfaces and holes, so the count means something.
+        assert!(counted > 1000.0, "{counted}");
     }
 
     #[test]
