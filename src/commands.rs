@@ -259,9 +259,12 @@ pub fn eval(
         engine,
         shard,
         resume,
+        timestep,
     } = options;
+    let timestep = trial_timestep(timestep)?;
     let (suite, mut eval, pool) = run_setup(suite_path, detector, jobs)?;
     eval.engine = engine;
+    eval.trial.timestep = timestep;
     let mut dir = RunDir::begin(out)?;
     let key = RunKey {
         suite_sha256: suite.sha256.clone(),
@@ -441,8 +444,10 @@ pub fn replay(
     engine: crate::eval::engines::Engine,
     kind: DetectorKind,
     config: Option<&Path>,
+    timestep: f64,
     out: &Path,
 ) -> Result<()> {
+    let timestep = trial_timestep(timestep)?;
     if kind == DetectorKind::External {
         return Err(Error::Usage(
             "replay runs the built-in detectors (edge, pas_platt); it cannot replay an external detector's grasps yet".into(),
@@ -450,6 +455,7 @@ pub fn replay(
     }
     let mut eval = detector_config(kind, config, &ExternalOptions::default())?;
     eval.engine = engine;
+    eval.trial.timestep = timestep;
     crate::eval::replay::replay(scene, candidate, &eval, out)
 }
 
@@ -565,6 +571,20 @@ pub struct EvalOptions {
     pub shard: Option<run::Shard>,
     /// Resume a killed run into the same folder.
     pub resume: bool,
+    /// MuJoCo's time step in the trials (s).
+    pub timestep: f64,
+}
+
+/// `--timestep`, checked: a positive number of seconds up to `MAX_TIMESTEP`.
+fn trial_timestep(timestep: f64) -> Result<f64> {
+    use crate::sim::trial::MAX_TIMESTEP;
+    if timestep.is_finite() && timestep > 0.0 && timestep <= MAX_TIMESTEP {
+        Ok(timestep)
+    } else {
+        Err(Error::Usage(format!(
+            "--timestep must be a time step in seconds, above 0 and at most {MAX_TIMESTEP}, got {timestep}"
+        )))
+    }
 }
 
 /// The suite, the run's configuration and the worker pool of `eval` and `clear`.

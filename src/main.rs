@@ -45,6 +45,11 @@ struct EvalArgs {
     /// reply of the protocol a line (implies --detector external).
     #[arg(long, conflicts_with = "detector_cmd")]
     grasps: Option<PathBuf>,
+    /// MuJoCo's time step in the trials (s). Outcomes move with it (README,
+    /// "Benchmarks"): `compare` a run at 0.001 with one at the default to
+    /// see how far a result is from converged.
+    #[arg(long, default_value_t = edgegrasp::sim::trial::DEFAULT_TIMESTEP)]
+    timestep: f64,
 }
 
 /// `clear`: a run over a suite's rounds.
@@ -210,6 +215,9 @@ enum Command {
         /// Configuration of that detector (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// MuJoCo's time step in the trials (s): the run's `--timestep`.
+        #[arg(long, default_value_t = edgegrasp::sim::trial::DEFAULT_TIMESTEP)]
+        timestep: f64,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -394,6 +402,7 @@ fn run(cli: Cli) -> Result<()> {
             shard,
             resume,
             grasps,
+            timestep,
         }) => commands::eval(
             &a.suite,
             &a.out,
@@ -403,6 +412,7 @@ fn run(cli: Cli) -> Result<()> {
                 engine,
                 shard,
                 resume,
+                timestep,
             },
         ),
         Command::Export { suite, out, jobs } => commands::export(&suite, &out, jobs),
@@ -416,8 +426,17 @@ fn run(cli: Cli) -> Result<()> {
             engine,
             detector,
             config,
+            timestep,
             out,
-        } => commands::replay(&scene, candidate, engine, detector, config.as_deref(), &out),
+        } => commands::replay(
+            &scene,
+            candidate,
+            engine,
+            detector,
+            config.as_deref(),
+            timestep,
+            &out,
+        ),
         Command::Ablate { run } => commands::ablate(&run),
         Command::Compare { runs, out } => commands::compare(&runs[0], &runs[1], &out),
         Command::Sweep { run, steps } => commands::sweep(&run, steps),

@@ -108,6 +108,14 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
     let (code, err) = gate(&shards[0]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("merge the shards first"), "{err}");
+    // A run whose trials stepped otherwise than the baseline's is not gated against it.
+    let stepped = dir.path().join("stepped");
+    let (code, err) = merge(&stepped, &[&shards[0], &shards[1], &shards[2]]);
+    assert_eq!(code, 0, "{err}");
+    tamper(&stepped, |s| s["trial_timestep_s"] = 0.004.into());
+    let (code, err) = gate(&stepped);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("outcomes move with the time step"), "{err}");
     // Each shard holds its own scenes only.
     let held = |s: &Path| summary_without_timings(s)["scenes"].as_u64().unwrap();
     assert_eq!(shards.iter().map(|s| held(s)).sum::<u64>(), 3);
@@ -133,6 +141,30 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
     let foreign = dir.path().join("foreign1");
     eval(&other, &foreign, Some("1/3"));
     refused(&[&shards[0], &foreign, &shards[2]], "suite content differs");
+    // A shard whose trials stepped 1 ms apart is of another run; a step
+    // that is no time step is refused before anything is written.
+    let finer = dir.path().join("finer0");
+    let with_step = |out: &Path, step: &str| {
+        let (suite, out) = (suite.to_str().unwrap(), out.to_str().unwrap());
+        let step = format!("--timestep={step}");
+        edgegrasp(&[
+            "eval", "--suite", suite, "--out", out, "--shard", "0/3", &step,
+        ])
+    };
+    let (code, err) = with_step(&finer, "0.001");
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(summary_without_timings(&finer)["trial_timestep_s"], 0.001);
+    let report = std::fs::read_to_string(finer.join("report.md")).unwrap();
+    assert!(report.contains("MuJoCo trials (1 ms steps)"), "{report}");
+    refused(&[&finer, &shards[1], &shards[2]], "trial time step");
+    for bad in ["0", "-0.002", "0.05", "nan"] {
+        let out = dir.path().join("bad_step");
+        let (code, err) = with_step(&out, bad);
+        assert_eq!(code, 2, "--timestep {bad}: {err}");
+        assert!(err.contains("--timestep must be"), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.exists());
+    }
     // A shard written by another edgegrasp version.
     tamper(&shards[1], |s| s["version"] = "0.0.1".into());
     refused(

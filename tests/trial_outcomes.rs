@@ -11,7 +11,7 @@ use edgegrasp::geometry::collision::Primitive;
 use edgegrasp::gripper::GripperModel;
 use edgegrasp::scene::{Scene, SceneCamera};
 use edgegrasp::sim::mujoco::{Data, Model};
-use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial};
+use edgegrasp::sim::trial::{Grasp, Outcome, TrialConfig, run_trial, trial_model};
 
 const HALF: [f64; 3] = [0.06, 0.025, 0.02];
 
@@ -92,6 +92,51 @@ fn box_gripped_across_its_short_side_comes_up() {
     )
     .unwrap();
     assert_eq!(r, r2);
+}
+
+/// A trial's model steps as its config says, the box comes up at 1 ms
+/// steps as at 2 ms, and a model compiled at another step than the
+/// config's is refused (it would run the trial at the model's).
+#[test]
+fn a_trial_steps_at_its_configured_time_step() {
+    let scene = box_scene(0.15);
+    let grasp = Grasp {
+        tip: TIP,
+        approach: DOWN,
+        closing: [0.0, 1.0, 0.0],
+        opening: 0.08,
+    };
+    let hand = GripperModel::franka_hand();
+    let at = |timestep: f64| {
+        let config = TrialConfig {
+            timestep,
+            ..TrialConfig::default()
+        };
+        let model = trial_model(&scene.mjcf(), &config).unwrap();
+        assert_eq!(model.timestep(), timestep);
+        let mut data = Data::new(&model).unwrap();
+        run_trial(&mut data, &hand, &grasp, "obj_0", &config).unwrap()
+    };
+    let (fine, coarse) = (at(0.001), at(0.002));
+    for r in [&fine, &coarse] {
+        assert_eq!(r.outcome, Outcome::Success, "{r:?}");
+        assert!((r.target_rise - 0.1).abs() < 0.01, "{r:?}");
+    }
+
+    // The scene's own model steps 2 ms apart: a 1 ms trial on it is refused.
+    let model = Model::from_xml_str(&scene.mjcf()).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    let config = TrialConfig {
+        timestep: 0.001,
+        ..TrialConfig::default()
+    };
+    let refused = run_trial(&mut data, &hand, &grasp, "obj_0", &config);
+    assert!(
+        refused
+            .as_ref()
+            .is_err_and(|e| e.to_string().contains("trial_model")),
+        "{refused:?}"
+    );
 }
 
 #[test]

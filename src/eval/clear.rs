@@ -31,7 +31,7 @@ use crate::error::{Error, Result};
 use crate::scene::generate::{generate, resettle};
 use crate::scene::{Scene, SceneObject, Suite};
 use crate::sensor::canvas::Canvas;
-use crate::sim::mujoco::{Data, Model, ObjectKind};
+use crate::sim::mujoco::{Data, ObjectKind};
 use crate::sim::trial::Outcome;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -226,7 +226,7 @@ pub fn run_round(
             break RoundEnd::AttemptCap;
         }
         let (k, left) = (attempts.len(), world.objects.len());
-        let model = Model::from_xml_str(&world.mjcf())?;
+        let model = crate::sim::trial::trial_model(&world.mjcf(), &config.trial)?;
         let view = world.render_with(&model, k as u64)?;
         let t = Instant::now();
         // Frame numbers name the round and the attempt: 1000 per round.

@@ -111,9 +111,15 @@ pub fn name(kind: DetectorKind) -> &'static str {
 /// `compare.md`: the table, the detection times, and what the paper's figures are.
 pub fn markdown(a: &Summary, b: &Summary, rows: &[ComparedMetric]) -> String {
     let (na, nb) = (a.detector_label(), b.detector_label());
+    let (ta, tb) = (1e3 * a.trial_timestep_s, 1e3 * b.trial_timestep_s);
+    let same = if ta == tb {
+        "hand, labels and physics for both".to_string()
+    } else {
+        format!("hand and labels for both; the trials step {ta} ms (A) and {tb} ms (B)")
+    };
     let mut md = format!(
         "# edgegrasp compare: `{}` ({} scenes), A = {na}, B = {nb}\n\n\
-         The same frames, hand, labels and physics for both. Intervals: Wilson 95 %; p: two-sided two-proportion z test.\n\n\
+         The same frames, {same}. Intervals: Wilson 95 %; p: two-sided two-proportion z test.\n\n\
          | metric | A: {na} | B: {nb} | A - B | p | paper, {na} | paper, {nb} |\n|---|---|---|---|---|---|---|\n",
         a.suite, a.scenes
     );

@@ -113,7 +113,7 @@ fn check<R>(shards: &[ShardRun<R>]) -> Result<()> {
                 "detector configuration",
                 f.detector_config_sha256 != o.detector_config_sha256,
             ),
-            ("engine or rules", f.how != o.how),
+            ("engine, trial time step or rules", f.how != o.how),
             ("shard count", first.shard.count != s.shard.count),
         ];
         if let Some((what, _)) = differs.iter().find(|(_, d)| *d) {
@@ -267,7 +267,7 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
                     RunIdentity::of(
                         (&s.suite, &s.suite_sha256, &s.version),
                         (s.detector, &s.detector_config_sha256),
-                        &s.engine,
+                        &(s.engine, s.trial_timestep_s),
                     ),
                     s.shard,
                 )
@@ -286,6 +286,7 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
         detector_config_sha256: first.detector_config_sha256.clone(),
         detector_name: first.detector_name.clone(),
         engine: first.engine,
+        timestep_s: first.trial_timestep_s,
         shard: None,
         records: scene_records,
         crashed,

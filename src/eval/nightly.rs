@@ -194,6 +194,16 @@ pub fn compare(
     now: &Summary,
     baseline_path: &Path,
 ) -> Result<Vec<MetricComparison>> {
+    if baseline.trial_timestep_s != now.trial_timestep_s {
+        return Err(Error::input(
+            baseline_path,
+            format!(
+                "recorded with trials {} s a step, but this run steps {} s: outcomes move \
+                 with the time step; record a baseline for it with --write-baseline",
+                baseline.trial_timestep_s, now.trial_timestep_s
+            ),
+        ));
+    }
     let (base, cur) = (metrics(baseline), metrics(now));
     check_same_metrics(&base, &cur, baseline_path)?;
     base.iter()

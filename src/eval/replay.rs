@@ -75,7 +75,7 @@ fn render_sample(
 pub fn replay(scene_dir: &Path, candidate: usize, config: &EvalConfig, out: &Path) -> Result<()> {
     let scene_path = scene_dir.join("scene.json");
     let scene = Scene::from_file(&scene_path)?;
-    let model = Model::from_xml_str(&scene.mjcf())?;
+    let model = crate::sim::trial::trial_model(&scene.mjcf(), &config.trial)?;
     let view = scene.render_with(&model, 0)?;
     let candidates = detect(config, &scene.gripper, &view.noisy, scene.index as u64).candidates;
     let Some(c) = candidates.iter().find(|c| c.id == candidate) else {

@@ -40,13 +40,14 @@ pub fn report_md(s: &Summary) -> String {
     };
     let mut md = format!(
         "# edgegrasp evaluation: `{}`\n\n{} scenes ({} without any hypothesis), {} stage-1 hypotheses, edgegrasp {}, detector {detector} (config sha256 {}).\n\
-         Precision = analytic labels (true shapes); success = MuJoCo trials. Intervals: Wilson 95 %.\n\n",
+         Precision = analytic labels (true shapes); success = MuJoCo trials ({} ms steps). Intervals: Wilson 95 %.\n\n",
         s.suite,
         s.scenes,
         s.frames_without_hypotheses,
         s.candidates,
         s.version,
-        s.detector_config_sha256.get(..12).unwrap_or("-")
+        s.detector_config_sha256.get(..12).unwrap_or("-"),
+        1e3 * s.trial_timestep_s
     );
     md.push_str("## Precision by stage (the paper's Table 2)\n\n| stage | this run | paper, single objects | paper, clutter |\n|---|---|---|---|\n");
     let rows = match s.detector {

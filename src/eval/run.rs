@@ -107,7 +107,7 @@ pub fn evaluate_scene_in(
     let scene = generate(suite, index)?;
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let model = Model::from_xml_str(&scene.mjcf())?;
+    let model = crate::sim::trial::trial_model(&scene.mjcf(), &config.trial)?;
     let compile_ms = ms(t);
     let t = Instant::now();
     let clean = scene.render_clean_in(&model, gl)?;
@@ -431,6 +431,8 @@ pub struct RunRecords {
     /// An external detector's name.
     pub detector_name: Option<String>,
     pub engine: Engine,
+    /// MuJoCo's time step in the trials (s).
+    pub timestep_s: f64,
     pub shard: Option<Shard>,
     /// By scene index.
     pub records: Vec<SceneRecord>,
@@ -521,6 +523,7 @@ pub fn evaluate_resumable(
         detector_config_sha256: config.detector_config_sha256(),
         detector_name: config.external_name().map(str::to_string),
         engine: config.engine,
+        timestep_s: config.trial.timestep,
         shard,
         records,
         crashed,
@@ -546,6 +549,7 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
     summary.detector_config_sha256 = run.detector_config_sha256;
     summary.detector_name = run.detector_name;
     summary.engine = run.engine;
+    summary.trial_timestep_s = run.timestep_s;
     summary.shard = run.shard;
     let json = crate::files::json_file(&summary);
     let mut files = vec![

@@ -150,6 +150,10 @@ impl Summary {
     }
 }
 
+fn default_timestep() -> f64 {
+    crate::sim::trial::DEFAULT_TIMESTEP
+}
+
 fn edge_detector() -> String {
     "edge".to_string()
 }
@@ -222,6 +226,9 @@ pub struct Summary {
     /// MuJoCo and rapier3d agree.
     #[serde(default)]
     pub engine: super::engines::Engine,
+    /// MuJoCo's time step in the trials (s; 2 ms in summaries written before it was recorded).
+    #[serde(default = "default_timestep")]
+    pub trial_timestep_s: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub engines: Option<super::engines::EnginesSummary>,
     /// Set on a shard's run (`eval --shard K/N`): which scenes it holds.
@@ -436,6 +443,7 @@ pub fn summarize_as(
         per_object,
         timing_ms,
         engine: Default::default(),
+        trial_timestep_s: default_timestep(),
         engines: super::engines::summarize(&rows, &drifts),
         shard: None,
         per_scene: (!results.is_empty()).then(|| per_scene(results)),

@@ -133,7 +133,7 @@ pub fn scene_mjcf(
     ));
     format!(
         r#"<mujoco model="edgegrasp_scene">
-  <option timestep="0.002" cone="elliptic" impratio="10" jacobian="sparse">
+  <option timestep="{timestep}" cone="elliptic" impratio="10" jacobian="sparse">
     <flag multiccd="enable"/>
   </option>
   <size njmax="{njmax}" nconmax="{nconmax}"/>
@@ -160,6 +160,7 @@ pub fn scene_mjcf(
   </equality>{excluded}
 </mujoco>
 "#,
+        timestep = crate::sim::trial::DEFAULT_TIMESTEP,
         w = camera.width,
         h = camera.height,
         // MuJoCo 2.2 sizes mjData by these, one array by njmax squared, and

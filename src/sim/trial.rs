@@ -58,6 +58,19 @@ impl Outcome {
     }
 }
 
+/// The trials' time step by default (s): the scenes' own (`scene::mjcf`).
+pub const DEFAULT_TIMESTEP: f64 = 0.002;
+/// The longest time step `eval --timestep` takes (s): MuJoCo's contacts
+/// need a step well under their 5 ms time constant to hold a grasp.
+pub const MAX_TIMESTEP: f64 = 0.01;
+
+/// A scene's model (its MJCF) as the trials step it: `config.timestep` apart.
+pub fn trial_model(mjcf: &str, config: &TrialConfig) -> Result<Model> {
+    let mut model = Model::from_xml_str(mjcf)?;
+    model.set_timestep(config.timestep)?;
+    Ok(model)
+}
+
 /// Two checks this far apart (s) find the grasp at rest, to end a close early.
 pub const REST_CHECK_S: f64 = 0.02;
 /// Angular speeds count as the speed of a point this far from the axis (m).
@@ -67,6 +80,12 @@ pub const ANGULAR_LEVER: f64 = 0.05;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrialConfig {
+    /// MuJoCo's time step during the trials (s); the scenes settle at
+    /// their own 2 ms whatever it is. Outcomes move with it: over the
+    /// nightly suite, 2 ms trials succeed within a point of 0.5 ms ones,
+    /// 4 ms trials six points less often (README, "Benchmarks"); `eval
+    /// --timestep` and `compare` measure it on a suite. (default: 0.002)
+    pub timestep: f64,
     /// Pre-grasp stand-off back along the approach. (default: 0.05)
     pub pregrasp_offset: f64,
     /// Approach and lift speed (m/s). (default: 0.1)
@@ -119,6 +138,7 @@ impl Grasp {
 impl Default for TrialConfig {
     fn default() -> Self {
         TrialConfig {
+            timestep: DEFAULT_TIMESTEP,
             pregrasp_offset: 0.05,
             speed: 0.1,
             approach_tolerance: 0.01,
@@ -542,6 +562,13 @@ pub fn run_trial_recorded(
     record_every_s: Option<f64>,
 ) -> Result<(TrialResult, Trajectory)> {
     let model = data.model();
+    if model.timestep() != config.timestep {
+        return Err(Error::Usage(format!(
+            "the model steps {} s apart, the trial asks for {} s: compile it with trial_model",
+            model.timestep(),
+            config.timestep
+        )));
+    }
     let hand = Hand::find(model)?;
     let target_body = model
         .id(ObjectKind::Body, target)
