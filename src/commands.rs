@@ -261,7 +261,7 @@ pub fn eval(
         resume,
         timestep,
     } = options;
-    let timestep = trial_timestep(timestep)?;
+    let timestep = trial_timestep(timestep, engine)?;
     let (suite, mut eval, pool) = run_setup(suite_path, detector, jobs)?;
     eval.engine = engine;
     eval.trial.timestep = timestep;
@@ -447,7 +447,7 @@ pub fn replay(
     timestep: f64,
     out: &Path,
 ) -> Result<()> {
-    let timestep = trial_timestep(timestep)?;
+    let timestep = trial_timestep(timestep, engine)?;
     if kind == DetectorKind::External {
         return Err(Error::Usage(
             "replay runs the built-in detectors (edge, pas_platt); it cannot replay an external detector's grasps yet".into(),
@@ -575,16 +575,21 @@ pub struct EvalOptions {
     pub timestep: f64,
 }
 
-/// `--timestep`, checked: a positive number of seconds up to `MAX_TIMESTEP`.
-fn trial_timestep(timestep: f64) -> Result<f64> {
-    use crate::sim::trial::MAX_TIMESTEP;
-    if timestep.is_finite() && timestep > 0.0 && timestep <= MAX_TIMESTEP {
-        Ok(timestep)
-    } else {
-        Err(Error::Usage(format!(
+/// `--timestep`, checked: a positive number of seconds up to
+/// `MAX_TIMESTEP`, and MuJoCo's (rapier3d steps its own 2 ms).
+fn trial_timestep(timestep: f64, engine: crate::eval::engines::Engine) -> Result<f64> {
+    use crate::sim::trial::{DEFAULT_TIMESTEP, MAX_TIMESTEP};
+    if !(timestep.is_finite() && timestep > 0.0 && timestep <= MAX_TIMESTEP) {
+        return Err(Error::Usage(format!(
             "--timestep must be a time step in seconds, above 0 and at most {MAX_TIMESTEP}, got {timestep}"
-        )))
+        )));
     }
+    if engine == crate::eval::engines::Engine::Rapier && timestep != DEFAULT_TIMESTEP {
+        return Err(Error::Usage(
+            "--timestep sets MuJoCo's trials; --engine rapier steps its own 2 ms".into(),
+        ));
+    }
+    Ok(timestep)
 }
 
 /// The suite, the run's configuration and the worker pool of `eval` and `clear`.

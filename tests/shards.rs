@@ -165,6 +165,22 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!out.exists());
     }
+    let out = dir.path().join("rapier_step");
+    let (suite_arg, out_arg) = (suite.to_str().unwrap(), out.to_str().unwrap());
+    let (code, err) = edgegrasp(&[
+        "eval",
+        "--suite",
+        suite_arg,
+        "--out",
+        out_arg,
+        "--engine",
+        "rapier",
+        "--timestep",
+        "0.001",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--engine rapier steps its own"), "{err}");
+    assert!(!out.exists());
     // A shard written by another edgegrasp version.
     tamper(&shards[1], |s| s["version"] = "0.0.1".into());
     refused(
