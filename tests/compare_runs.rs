@@ -7,7 +7,7 @@ fn rate(k: u64, n: u64) -> serde_json::Value {
     serde_json::to_value(edgegrasp::eval::metrics::wilson(k, n)).unwrap()
 }
 
-/// A summary.json with the given (k, n) for stage 1, stage 3 and success@1.
+/// A summary.json with the given (k, n) for stage 1, stage 3 (and success over all hypotheses) and success@1.
 fn run(
     dir: &std::path::Path,
     detector: &str,
@@ -22,7 +22,7 @@ fn run(
         "detector_config_sha256": "x", "scenes": at1.1, "frames_without_hypotheses": 0,
         "crashed": [], "candidates": s1.1,
         "precision": {"stage1": rate(s1.0, s1.1), "stage2": rate(s3.0, s3.1), "stage3": rate(s3.0, s3.1)},
-        "success": {"at1": rate(at1.0, at1.1), "at5": rate(0, 0), "all": rate(0, 0)},
+        "success": {"at1": rate(at1.0, at1.1), "at5": rate(0, 0), "all": rate(s3.0, s3.1)},
         "coverage": rate(at1.1, at1.1), "outcomes": {}, "per_object": {},
         "timing_ms": {"detect": {"median": 100.0, "p95": 150.0}}
     });
@@ -74,6 +74,10 @@ fn compare_gives_the_hand_computed_table() {
     // success@1: 18/20 vs 10/20: pooled 0.7, se = 0.1449, z = 2.760, p = 0.00578.
     let p1 = rows[2]["p"].as_f64().unwrap();
     assert!((p1 - 0.00578).abs() < 0.0001, "p = {p1}");
+    // Success over every hypothesis: 45/50 each.
+    assert_eq!(rows[3]["metric"], "success, all hypotheses");
+    assert_eq!(rows[3]["p"].as_f64().unwrap(), 1.0);
+    assert_eq!(rows[3]["a"]["n"], 50);
     let md = std::fs::read_to_string(dir.path().join("out/compare.md")).unwrap();
     assert!(
         md.contains("| precision, hypotheses (stage 1) | 80.0 %") && md.contains("+30.0 pts"),

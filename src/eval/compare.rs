@@ -80,6 +80,9 @@ pub fn compare_runs(a: &Summary, b: &Summary) -> Result<Vec<ComparedMetric>, Str
             Some(1),
         ),
         ("success@1", "success", "at1", None),
+        // Every executed hypothesis: what a change of the physics moves
+        // first, where the top-ranked handles are the easy ones.
+        ("success, all hypotheses", "success", "all", None),
         ("coverage", "coverage", "", None),
     ];
     Ok(rows
