@@ -60,8 +60,9 @@ impl Outcome {
 
 /// The trials' time step by default (s): the scenes' own (`scene::mjcf`).
 pub const DEFAULT_TIMESTEP: f64 = 0.002;
-/// The longest time step `eval --timestep` takes (s): MuJoCo's contacts
-/// need a step well under their 5 ms time constant to hold a grasp.
+/// The longest time step `eval --timestep` takes (s), five times the
+/// default: past 2.5 ms MuJoCo softens the scenes' 5 ms contacts to twice
+/// the step, and at 4 ms grasps already slip 6 points more often.
 pub const MAX_TIMESTEP: f64 = 0.01;
 
 /// A scene's model (its MJCF) as the trials step it: `config.timestep` apart.
