@@ -286,7 +286,7 @@ fn merge_eval(dirs: &[PathBuf]) -> Result<Merged> {
         detector_config_sha256: first.detector_config_sha256.clone(),
         detector_name: first.detector_name.clone(),
         engine: first.engine,
-        timestep_s: first.trial_timestep_s,
+        trial_timestep_s: first.trial_timestep_s,
         shard: None,
         records: scene_records,
         crashed,

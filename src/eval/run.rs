@@ -432,7 +432,7 @@ pub struct RunRecords {
     pub detector_name: Option<String>,
     pub engine: Engine,
     /// MuJoCo's time step in the trials (s).
-    pub timestep_s: f64,
+    pub trial_timestep_s: f64,
     pub shard: Option<Shard>,
     /// By scene index.
     pub records: Vec<SceneRecord>,
@@ -523,7 +523,7 @@ pub fn evaluate_resumable(
         detector_config_sha256: config.detector_config_sha256(),
         detector_name: config.external_name().map(str::to_string),
         engine: config.engine,
-        timestep_s: config.trial.timestep,
+        trial_timestep_s: config.trial.timestep,
         shard,
         records,
         crashed,
@@ -549,7 +549,7 @@ pub fn run_files(run: RunRecords) -> Result<Evaluation> {
     summary.detector_config_sha256 = run.detector_config_sha256;
     summary.detector_name = run.detector_name;
     summary.engine = run.engine;
-    summary.trial_timestep_s = run.timestep_s;
+    summary.trial_timestep_s = run.trial_timestep_s;
     summary.shard = run.shard;
     let json = crate::files::json_file(&summary);
     let mut files = vec![
