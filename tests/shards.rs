@@ -144,14 +144,14 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
     // A shard whose trials stepped 1 ms apart is of another run; a step
     // that is no time step is refused before anything is written.
     let finer = dir.path().join("finer0");
-    let with_step = |out: &Path, step: &str| {
+    let with_step = |out: &Path, step: &str, engine: &str| {
         let (suite, out) = (suite.to_str().unwrap(), out.to_str().unwrap());
         let step = format!("--timestep={step}");
         edgegrasp(&[
-            "eval", "--suite", suite, "--out", out, "--shard", "0/3", &step,
+            "eval", "--suite", suite, "--out", out, "--shard", "0/3", "--engine", engine, &step,
         ])
     };
-    let (code, err) = with_step(&finer, "0.001");
+    let (code, err) = with_step(&finer, "0.001", "mujoco");
     assert_eq!(code, 0, "{err}");
     assert_eq!(summary_without_timings(&finer)["trial_timestep_s"], 0.001);
     let report = std::fs::read_to_string(finer.join("report.md")).unwrap();
@@ -159,25 +159,14 @@ fn three_shards_merge_into_the_single_run_and_bad_sets_are_refused() {
     refused(&[&finer, &shards[1], &shards[2]], "trial time step");
     for bad in ["0", "-0.002", "0.05", "nan"] {
         let out = dir.path().join("bad_step");
-        let (code, err) = with_step(&out, bad);
+        let (code, err) = with_step(&out, bad, "mujoco");
         assert_eq!(code, 2, "--timestep {bad}: {err}");
         assert!(err.contains("--timestep must be"), "{err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!out.exists());
     }
     let out = dir.path().join("rapier_step");
-    let (suite_arg, out_arg) = (suite.to_str().unwrap(), out.to_str().unwrap());
-    let (code, err) = edgegrasp(&[
-        "eval",
-        "--suite",
-        suite_arg,
-        "--out",
-        out_arg,
-        "--engine",
-        "rapier",
-        "--timestep",
-        "0.001",
-    ]);
+    let (code, err) = with_step(&out, "0.001", "rapier");
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--engine rapier steps its own"), "{err}");
     assert!(!out.exists());
