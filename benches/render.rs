@@ -1,7 +1,9 @@
 //! One 640x480 RGB-D render with read-back, on the backend MUJOCO_GL picks
-//! (run once per backend: `MUJOCO_GL=egl cargo bench --bench render`, then osmesa).
+//! (run once per backend: `MUJOCO_GL=egl cargo bench --bench render`, then osmesa),
+//! and the sensor noise `eval` adds to such a frame (Kinect v1 depth, colour).
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use edgegrasp::sensor::noise::{self, DepthNoise, NoiseModel};
 use edgegrasp::sim::mujoco::{Data, Model, RenderOptions, Renderer, gl_backend};
 use std::hint::black_box;
 use std::path::Path;
@@ -37,6 +39,21 @@ fn render(c: &mut Criterion) {
         b.iter(|| black_box(renderer.render(&mut data, camera, &shadows).unwrap()))
     });
     group.finish();
+
+    let frame = edgegrasp::sim::render_camera(&mut renderer, &mut data, "oblique", &rgbd)
+        .unwrap()
+        .frame;
+    let kinect = NoiseModel {
+        depth: DepthNoise::KinectV1,
+        color_sigma: 2.0,
+    };
+    let mut seed = 0;
+    c.bench_function("noise_kinect_v1_640x480", |b| {
+        b.iter(|| {
+            seed += 1;
+            black_box(noise::apply(&frame, &kinect, seed))
+        })
+    });
 }
 
 criterion_group!(benches, render);

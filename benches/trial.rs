@@ -8,6 +8,10 @@
 //!   or at its middle, whichever is lower (PyBullet's side,
 //!   `benches/reference/pybullet_trial.py`, grasps so, and its trials always
 //!   run to the end): the mean over piles, to set beside that script's.
+//! - `trial_pile_5_objects_script_protocol`: the same trials in that
+//!   script's protocol (approach at 0.12 m/s, as its 2 mm moves of four
+//!   4.2 ms steps go; a close of a fixed 0.5 s; lift at 0.12 m/s; no hold),
+//!   so that the two engines are timed on the same simulated seconds.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Scene, SceneObject, Suite, generate::generate};
@@ -102,16 +106,43 @@ fn trial(c: &mut Criterion) {
         piles.len(),
         trials.iter().map(|t| t.3).sum::<f64>() / trials.len() as f64
     );
-    let mut next = 0;
-    c.bench_function("trial_pile_5_objects", |b| {
-        b.iter(|| {
-            let (model, scene, target, _) = &trials[next];
-            next = (next + 1) % trials.len();
-            let mut data = Data::new(model).unwrap();
-            let grasp = top_down(target);
-            black_box(run_trial(&mut data, &scene.gripper, &grasp, &target.body, &config).unwrap())
-        })
-    });
+    let script = script_protocol();
+    for (name, config) in [
+        ("trial_pile_5_objects", &config),
+        ("trial_pile_5_objects_script_protocol", &script),
+    ] {
+        let mut next = 0;
+        let mut simulated = 0.0;
+        let mut runs = 0usize;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                let (model, scene, target, _) = &trials[next];
+                next = (next + 1) % trials.len();
+                let mut data = Data::new(model).unwrap();
+                let grasp = top_down(target);
+                let r = run_trial(&mut data, &scene.gripper, &grasp, &target.body, config).unwrap();
+                (simulated, runs) = (simulated + r.simulated_s, runs + 1);
+                black_box(r)
+            })
+        });
+        eprintln!(
+            "{name}: {:.2} s simulated a trial on average",
+            simulated / runs as f64
+        );
+    }
+}
+
+/// `benches/reference/pybullet_trial.py`'s protocol: its moves go 2 mm in
+/// four 1/240 s steps (0.12 m/s), its close lasts 0.5 s whatever happens,
+/// and it judges at the top of the lift.
+fn script_protocol() -> TrialConfig {
+    TrialConfig {
+        speed: 0.002 / (4.0 / 240.0),
+        close_s: 0.5,
+        close_rest_speed: 0.0,
+        hold_s: 0.0,
+        ..TrialConfig::default()
+    }
 }
 
 criterion_group!(benches, trial);

@@ -157,6 +157,9 @@ impl Normal {
     fn uniform(&mut self) -> f64 {
         crate::geometry::uniform(&mut self.rng)
     }
+    // Inlined: as a call, its state went through the stack on every draw
+    // (a quarter of the noise's time, three draws in four the colour's).
+    #[inline(always)]
     fn sample(&mut self) -> f64 {
         use rand_chacha::rand_core::Rng;
         let z = ziggurat();
