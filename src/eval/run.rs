@@ -109,8 +109,12 @@ pub fn evaluate_scene_in(
     let t = Instant::now();
     let model = crate::sim::trial::trial_model(&scene.mjcf(), &config.trial)?;
     let compile_ms = ms(t);
+    // One state for the render and every trial: each trial resets it to the
+    // settled scene (as a fresh one would be: mj_makeData resets the same
+    // way), instead of one allocated for the render and one for the trials.
+    let mut data = Data::new(&model)?;
     let t = Instant::now();
-    let clean = scene.render_clean_in(&model, gl)?;
+    let clean = scene.render_clean_in(&mut data, gl)?;
     let render_ms = ms(t);
     let t = Instant::now();
     let view = scene.sensed(clean, 0);
@@ -144,9 +148,6 @@ pub fn evaluate_scene_in(
     }
     let mut rows = Vec::new();
     let (mut trial_wall_ms, mut rapier_trial_wall_ms) = (Vec::new(), Vec::new());
-    // One state, reset to the settled scene before each trial (as a fresh one
-    // would be: mj_makeData resets the same way), instead of one allocated per hypothesis.
-    let mut data = Data::new(&model)?;
     for c in candidates {
         let t = Instant::now();
         data.reset();

@@ -226,19 +226,23 @@ impl Scene {
         frame: u64,
         gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
     ) -> Result<SceneView> {
-        let clean = self.render_clean_in(model, gl)?;
+        let mut data = crate::sim::mujoco::Data::new(model)?;
+        let clean = self.render_clean_in(&mut data, gl)?;
         Ok(self.sensed(clean, frame))
     }
 
     /// The perfect render of the scene's camera (gripper hidden), in the GL
-    /// context `gl` holds, as [`Scene::render_in`] makes it.
+    /// context `gl` holds, as [`Scene::render_in`] makes it, of `data`: the
+    /// scene's state at its model's reference configuration (a fresh or
+    /// reset [`Data`](crate::sim::mujoco::Data); a caller that simulates the
+    /// scene afterwards resets the same one instead of making another).
     pub fn render_clean_in(
         &self,
-        model: &crate::sim::mujoco::Model,
+        data: &mut crate::sim::mujoco::Data<'_>,
         gl: &mut Option<crate::sim::mujoco::OffscreenContext>,
     ) -> Result<crate::sim::CameraView> {
-        use crate::sim::mujoco::{Data, OffscreenContext, RenderOptions, Renderer};
-        let mut data = Data::new(model)?;
+        use crate::sim::mujoco::{OffscreenContext, RenderOptions, Renderer};
+        let model = data.model();
         let context = match gl.take() {
             Some(c) => c,
             None => OffscreenContext::new()?,
@@ -248,7 +252,7 @@ impl Scene {
             hidden_groups: vec![crate::gripper::GRIPPER_GEOM_GROUP],
             ..Default::default()
         };
-        let clean = crate::sim::render_camera(&mut renderer, &mut data, "camera", &options)?;
+        let clean = crate::sim::render_camera(&mut renderer, data, "camera", &options)?;
         *gl = renderer.into_context();
         Ok(clean)
     }
