@@ -52,48 +52,73 @@ pub fn detect_edges(frame: &Frame, cloud: &Cloud, config: &DetectorConfig) -> Ed
 /// Depth edges between 4-neighbours.
 pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
     let (w, h) = (cloud.width, cloud.height);
-    let ratio = config.depth_edge_ratio;
+    let (ratio, creased) = (config.depth_edge_ratio, config.curvature_edge_threshold);
     let zs = &cloud.depth;
-    let edge_to = |z: f32, zj: f32| {
-        if !zj.is_finite() {
-            depth_edge::NAN_BOUNDARY
-        } else if same_surface(z, zj, ratio) {
-            0
-        } else if z < zj {
-            depth_edge::OCCLUDING
-        } else {
-            depth_edge::OCCLUDED
-        }
-    };
     let mut flags = vec![0u8; w * h];
+    // Rows with both rows beside them: the interior pixels branch-free, in
+    // lanes; the rest (the border) pixel by pixel.
     for v in 0..h {
-        for u in 0..w {
-            let i = v * w + u;
-            let z = zs[i];
-            if !z.is_finite() {
-                continue;
+        let at = v * w;
+        let row = &mut flags[at..at + w];
+        if v == 0 || v + 1 == h || w < 3 {
+            for (u, f) in row.iter_mut().enumerate() {
+                *f = depth_edges_at(cloud, u, v, config);
             }
-            // The 4-neighbours inside the image.
-            let mut f = 0u8;
-            if u > 0 {
-                f |= edge_to(z, zs[i - 1]);
-            }
-            if u + 1 < w {
-                f |= edge_to(z, zs[i + 1]);
-            }
-            if v > 0 {
-                f |= edge_to(z, zs[i - w]);
-            }
-            if v + 1 < h {
-                f |= edge_to(z, zs[i + w]);
-            }
-            if cloud.curvature[i] > config.curvature_edge_threshold {
-                f |= depth_edge::HIGH_CURVATURE;
-            }
-            flags[i] = f;
+            continue;
         }
+        let (up, mid, down) = (&zs[at - w..at], &zs[at..at + w], &zs[at + w..at + 2 * w]);
+        let curvature = &cloud.curvature[at + 1..at + w - 1];
+        let inner = mid
+            .windows(3)
+            .zip(&up[1..w - 1])
+            .zip(&down[1..w - 1])
+            .zip(curvature);
+        for (f, (((near, &above), &below), &c)) in row[1..w - 1].iter_mut().zip(inner) {
+            let z = near[1];
+            let sides = edge_to(z, near[0], ratio)
+                | edge_to(z, near[2], ratio)
+                | edge_to(z, above, ratio)
+                | edge_to(z, below, ratio);
+            let flag = sides | depth_edge::HIGH_CURVATURE * u8::from(c > creased);
+            *f = flag * u8::from(z.is_finite());
+        }
+        row[0] = depth_edges_at(cloud, 0, v, config);
+        row[w - 1] = depth_edges_at(cloud, w - 1, v, config);
     }
     flags
+}
+
+/// The depth edge flags of pixel (u, v) (0 where it has no reading): its
+/// 4-neighbours inside the image, and its curvature.
+fn depth_edges_at(cloud: &Cloud, u: usize, v: usize, config: &DetectorConfig) -> u8 {
+    let (w, i) = (cloud.width, v * cloud.width + u);
+    let z = cloud.depth[i];
+    if !z.is_finite() {
+        return 0;
+    }
+    let mut f = 0u8;
+    for j in crate::geometry::neighbours4(i, w, cloud.height) {
+        f |= edge_to(z, cloud.depth[j], config.depth_edge_ratio);
+    }
+    if cloud.curvature[i] > config.curvature_edge_threshold {
+        f |= depth_edge::HIGH_CURVATURE;
+    }
+    f
+}
+
+/// What a reading at depth z is to a 4-neighbour at zj: nothing on the same
+/// surface, the nearer (occluding) or farther (occluded) side of a jump, or
+/// beside a hole (zj NaN); without branches, so that rows go through in lanes.
+#[inline(always)]
+fn edge_to(z: f32, zj: f32, ratio: f32) -> u8 {
+    let hole = !zj.is_finite();
+    let apart = !hole & !same_surface(z, zj, ratio);
+    let side = if z < zj {
+        depth_edge::OCCLUDING
+    } else {
+        depth_edge::OCCLUDED
+    };
+    depth_edge::NAN_BOUNDARY * u8::from(hole) | side * u8::from(apart)
 }
 
 /// Canny edge detector: Gaussian blur, Sobel gradient, non-maximum
@@ -319,6 +344,69 @@ mod tests {
                 tenth as f32 / 10.0
             );
         }
+    }
+
+    /// The row-wise flags are the definition's at every pixel: PCL's
+    /// organized-edge kinds between 4-neighbours inside the image, none at a
+    /// pixel with no reading.
+    #[test]
+    fn depth_edges_are_the_definitions_at_every_pixel() {
+        use crate::sensor::Intrinsics;
+        let k = Intrinsics {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 20.0,
+            cy: 15.0,
+            width: 41,
+            height: 29,
+        };
+        // Two plateaus, a slope, holes, and steps just either side of the ratio.
+        let mut cloud = Cloud::of_depths(k, |u, v| match (u * 7 + v * 13) % 17 {
+            0 => f64::NAN,
+            1 => 0.6 * 1.019,
+            2 => 0.6 * 1.021,
+            _ if u > 25 => 0.4,
+            _ => 0.6 + 0.001 * v as f64,
+        });
+        for (i, c) in cloud.curvature.iter_mut().enumerate() {
+            *c = [0.01, 0.2, f32::NAN][i % 3];
+        }
+        let config = DetectorConfig::default();
+        let flags = depth_edges(&cloud, &config);
+        let (w, h) = (41, 29);
+        let mut kinds = [0usize; 4];
+        for v in 0..h {
+            for u in 0..w {
+                let i = v * w + u;
+                let z = cloud.depth[i];
+                let mut expected = 0u8;
+                if z.is_finite() {
+                    for j in crate::geometry::neighbours4(i, w, h) {
+                        let zj = cloud.depth[j];
+                        expected |= if !zj.is_finite() {
+                            depth_edge::NAN_BOUNDARY
+                        } else if same_surface(z, zj, config.depth_edge_ratio) {
+                            0
+                        } else if z < zj {
+                            depth_edge::OCCLUDING
+                        } else {
+                            depth_edge::OCCLUDED
+                        };
+                    }
+                    if cloud.curvature[i] > config.curvature_edge_threshold {
+                        expected |= depth_edge::HIGH_CURVATURE;
+                    }
+                }
+                assert_eq!(flags[i], expected, "({u}, {v})");
+                for (b, n) in kinds.iter_mut().enumerate() {
+                    *n += usize::from(expected & (1 << b) != 0);
+                }
+            }
+        }
+        assert!(
+            kinds.iter().all(|&n| n > 20),
+            "every kind occurs: {kinds:?}"
+        );
     }
 
     #[test]
