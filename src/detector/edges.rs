@@ -79,7 +79,7 @@ pub fn depth_edges(cloud: &Cloud, config: &DetectorConfig) -> Vec<u8> {
                 | edge_to(z, near[2], ratio)
                 | edge_to(z, above, ratio)
                 | edge_to(z, below, ratio);
-            let flag = sides | depth_edge::HIGH_CURVATURE * u8::from(c > creased);
+            let flag = sides | (depth_edge::HIGH_CURVATURE * u8::from(c > creased));
             *f = flag * u8::from(z.is_finite());
         }
         row[0] = depth_edges_at(cloud, 0, v, config);
@@ -118,7 +118,7 @@ fn edge_to(z: f32, zj: f32, ratio: f32) -> u8 {
     } else {
         depth_edge::OCCLUDED
     };
-    depth_edge::NAN_BOUNDARY * u8::from(hole) | side * u8::from(apart)
+    (depth_edge::NAN_BOUNDARY * u8::from(hole)) | (side * u8::from(apart))
 }
 
 /// Canny edge detector: Gaussian blur, Sobel gradient, non-maximum
