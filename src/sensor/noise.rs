@@ -158,7 +158,7 @@ impl Normal {
         crate::geometry::uniform(&mut self.rng)
     }
     // Inlined: as a call, its state went through the stack on every draw
-    // (a quarter of the noise's time, three draws in four the colour's).
+    // (a fifth of the noise's time; half the draws are the colour's).
     #[inline(always)]
     fn sample(&mut self) -> f64 {
         use rand_chacha::rand_core::Rng;
