@@ -12,6 +12,10 @@
 //!   script's protocol (approach at 0.12 m/s, as its 2 mm moves of four
 //!   4.2 ms steps go; a close of a fixed 0.5 s; lift at 0.12 m/s; no hold),
 //!   so that the two engines are timed on the same simulated seconds.
+//! - `trial_pile_5_objects_script_protocol_4ms`, `..._5ms`: those trials
+//!   with 4 and 5 ms steps (`eval --timestep`), what a trial at 2x
+//!   PyBullet's speed would take: the price in outcomes is in the README's
+//!   "Benchmarks" (grasps slip more often from 4 ms on).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use edgegrasp::scene::{Scene, SceneObject, Suite, generate::generate};
@@ -81,7 +85,7 @@ fn trial(c: &mut Criterion) {
     // its trials runs to the end; ours ends at an approach collision. Per
     // completed trial, then: in each pile the object nearest the middle
     // whose trial runs to its judgement (tried once, untimed).
-    let trials: Vec<(Model, &Scene, &SceneObject, f64)> = piles
+    let mut trials: Vec<(Model, &Scene, &SceneObject, f64)> = piles
         .iter()
         .filter_map(|s| {
             let model = Model::from_xml_str(&s.mjcf()).unwrap();
@@ -107,28 +111,64 @@ fn trial(c: &mut Criterion) {
         trials.iter().map(|t| t.3).sum::<f64>() / trials.len() as f64
     );
     let script = script_protocol();
-    for (name, config) in [
-        ("trial_pile_5_objects", &config),
-        ("trial_pile_5_objects_script_protocol", &script),
-    ] {
+    let longer_steps = [0.004, 0.005].map(|timestep| TrialConfig {
+        timestep,
+        ..script.clone()
+    });
+    let benches = [
+        ("trial_pile_5_objects".to_string(), &config),
+        ("trial_pile_5_objects_script_protocol".to_string(), &script),
+    ]
+    .into_iter()
+    .chain(longer_steps.iter().map(|c| {
+        let ms = (c.timestep * 1e3).round();
+        (format!("trial_pile_5_objects_script_protocol_{ms}ms"), c)
+    }));
+    // Each pile's outcome in the script's protocol at 2 ms, to count what longer steps change.
+    let mut at_2ms: Vec<Option<Outcome>> = vec![None; trials.len()];
+    for (name, config) in benches {
+        for (model, ..) in trials.iter_mut() {
+            model.set_timestep(config.timestep).unwrap();
+        }
+        let mut outcomes: Vec<Option<Outcome>> = vec![None; trials.len()];
         let mut next = 0;
         let mut simulated = 0.0;
         let mut runs = 0usize;
-        c.bench_function(name, |b| {
+        c.bench_function(&name, |b| {
             b.iter(|| {
                 let (model, scene, target, _) = &trials[next];
-                next = (next + 1) % trials.len();
                 let mut data = Data::new(model).unwrap();
                 let grasp = top_down(target);
                 let r = run_trial(&mut data, &scene.gripper, &grasp, &target.body, config).unwrap();
+                outcomes[next] = Some(r.outcome);
+                next = (next + 1) % trials.len();
                 (simulated, runs) = (simulated + r.simulated_s, runs + 1);
                 black_box(r)
             })
         });
+        if runs == 0 {
+            continue; // filtered out
+        }
         eprintln!(
             "{name}: {:.2} s simulated a trial on average",
             simulated / runs as f64
         );
+        if std::ptr::eq(config, &script) {
+            at_2ms = outcomes;
+        } else if config.timestep != script.timestep {
+            let both: Vec<_> = outcomes
+                .iter()
+                .zip(&at_2ms)
+                .filter_map(|(a, b)| a.zip(*b))
+                .collect();
+            if !both.is_empty() {
+                let changed = both.iter().filter(|(a, b)| a != b).count();
+                eprintln!(
+                    "{name}: {changed} of {} outcomes differ from the 2 ms steps'",
+                    both.len()
+                );
+            }
+        }
     }
 }
 
