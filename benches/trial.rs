@@ -111,65 +111,71 @@ fn trial(c: &mut Criterion) {
         trials.iter().map(|t| t.3).sum::<f64>() / trials.len() as f64
     );
     let script = script_protocol();
-    let longer_steps = [0.004, 0.005].map(|timestep| TrialConfig {
-        timestep,
-        ..script.clone()
+    bench_piles(c, "trial_pile_5_objects", &config, &mut trials);
+    let at_2ms = bench_piles(
+        c,
+        "trial_pile_5_objects_script_protocol",
+        &script,
+        &mut trials,
+    );
+    for timestep in [0.004, 0.005] {
+        let longer = TrialConfig {
+            timestep,
+            ..script.clone()
+        };
+        let name = format!(
+            "trial_pile_5_objects_script_protocol_{}ms",
+            (timestep * 1e3).round()
+        );
+        let outcomes = bench_piles(c, &name, &longer, &mut trials);
+        let both: Vec<_> = outcomes
+            .iter()
+            .zip(&at_2ms)
+            .filter_map(|(a, b)| a.zip(*b))
+            .collect();
+        if !both.is_empty() {
+            let changed = both.iter().filter(|(a, b)| a != b).count();
+            eprintln!(
+                "{name}: {changed} of {} outcomes differ from the 2 ms steps'",
+                both.len()
+            );
+        }
+    }
+}
+
+/// The completed pile trials in turn, `config.timestep` apart, as one
+/// bench: each pile's last outcome (None for all when the bench is
+/// filtered out).
+fn bench_piles(
+    c: &mut Criterion,
+    name: &str,
+    config: &TrialConfig,
+    trials: &mut [(Model, &Scene, &SceneObject, f64)],
+) -> Vec<Option<Outcome>> {
+    for (model, ..) in trials.iter_mut() {
+        model.set_timestep(config.timestep).unwrap();
+    }
+    let mut outcomes = vec![None; trials.len()];
+    let (mut next, mut simulated, mut runs) = (0, 0.0, 0usize);
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            let (model, scene, target, _) = &trials[next];
+            let mut data = Data::new(model).unwrap();
+            let grasp = top_down(target);
+            let r = run_trial(&mut data, &scene.gripper, &grasp, &target.body, config).unwrap();
+            outcomes[next] = Some(r.outcome);
+            next = (next + 1) % trials.len();
+            (simulated, runs) = (simulated + r.simulated_s, runs + 1);
+            black_box(r)
+        })
     });
-    let benches = [
-        ("trial_pile_5_objects".to_string(), &config),
-        ("trial_pile_5_objects_script_protocol".to_string(), &script),
-    ]
-    .into_iter()
-    .chain(longer_steps.iter().map(|c| {
-        let ms = (c.timestep * 1e3).round();
-        (format!("trial_pile_5_objects_script_protocol_{ms}ms"), c)
-    }));
-    // Each pile's outcome in the script's protocol at 2 ms, to count what longer steps change.
-    let mut at_2ms: Vec<Option<Outcome>> = vec![None; trials.len()];
-    for (name, config) in benches {
-        for (model, ..) in trials.iter_mut() {
-            model.set_timestep(config.timestep).unwrap();
-        }
-        let mut outcomes: Vec<Option<Outcome>> = vec![None; trials.len()];
-        let mut next = 0;
-        let mut simulated = 0.0;
-        let mut runs = 0usize;
-        c.bench_function(&name, |b| {
-            b.iter(|| {
-                let (model, scene, target, _) = &trials[next];
-                let mut data = Data::new(model).unwrap();
-                let grasp = top_down(target);
-                let r = run_trial(&mut data, &scene.gripper, &grasp, &target.body, config).unwrap();
-                outcomes[next] = Some(r.outcome);
-                next = (next + 1) % trials.len();
-                (simulated, runs) = (simulated + r.simulated_s, runs + 1);
-                black_box(r)
-            })
-        });
-        if runs == 0 {
-            continue; // filtered out
-        }
+    if runs > 0 {
         eprintln!(
             "{name}: {:.2} s simulated a trial on average",
             simulated / runs as f64
         );
-        if std::ptr::eq(config, &script) {
-            at_2ms = outcomes;
-        } else if config.timestep != script.timestep {
-            let both: Vec<_> = outcomes
-                .iter()
-                .zip(&at_2ms)
-                .filter_map(|(a, b)| a.zip(*b))
-                .collect();
-            if !both.is_empty() {
-                let changed = both.iter().filter(|(a, b)| a != b).count();
-                eprintln!(
-                    "{name}: {changed} of {} outcomes differ from the 2 ms steps'",
-                    both.len()
-                );
-            }
-        }
     }
+    outcomes
 }
 
 /// `benches/reference/pybullet_trial.py`'s protocol: its moves go 2 mm in
