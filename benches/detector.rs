@@ -70,6 +70,9 @@ fn bench_frame(c: &mut Criterion, name: &str, frame: &Frame) {
     group.bench_function("1_segments", |b| {
         b.iter(|| black_box(segments::grow_segments(&cl, &config)))
     });
+    group.bench_function("2a_support", |b| {
+        b.iter(|| black_box(support::find_support(&cl, &config)))
+    });
     group.bench_function("2_gap", |b| {
         b.iter(|| {
             black_box(gap::gap_hypotheses(
